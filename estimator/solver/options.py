@@ -40,6 +40,8 @@ class EstimateOptions:
     reseed_chi standard deviations, and whose mean squared residual also exceeds
     reseed_floor_ut², is re-seeded from several starts (a wrong basin is likely).
     reseed_gain: a re-seeded solution is taken when its χ² is below this fraction.
+    repair (smoother only): re-track stretches whose windowed χ² shows a wrong branch
+    (estimator.solver.repair).
     max_sigma_deg, max_rate_sigma_dps: caps on the filter's standard deviations (see
     Tracker.condition_state).
     """
@@ -56,6 +58,7 @@ class EstimateOptions:
     reseed_chi: float = 10.0
     reseed_gain: float = 0.25
     reseed_floor_ut: float = 1.0
+    repair: bool = True
     max_iter: int = 100
     block: int = 1000
     lookahead: int = 150

@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 from estimator import _core
 from estimator.solver.noise import estimate_noise
 from estimator.solver.options import EstimateOptions
+from estimator.solver.repair import RepairSettings, repair
 from estimator.solver.result import EstimateResult, FrameStatus
 from estimator.solver.thesis import solve_thesis
 
@@ -85,6 +86,8 @@ def _track(model: _core.Model, t: FloatArray, y: FloatArray, mask: NDArray[np.ui
             progress(n)
         start = end
     states_all = np.concatenate([p[0] for p in parts])
+    if smooth and options.repair:
+        states_all, _ = repair(model, tracker, t, y, mask, states_all, options.seeds(), RepairSettings())
     if smooth:
         # the smoothed states changed: recompute their residuals
         predicted = model.predict(np.ascontiguousarray(states_all))

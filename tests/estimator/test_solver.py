@@ -13,6 +13,7 @@ from estimator.pipeline import estimate_recording
 from estimator.rig import Rig
 from estimator.simulate import SimulationOptions, make_motion, simulate
 from estimator.solver import EstimateOptions, EstimateResult, FrameStatus
+from estimator.solver.repair import flagged_segments
 
 
 def _errors(result: EstimateResult, truth: Poses) -> NDArray[np.float64]:
@@ -96,21 +97,42 @@ def test_thesis_methods_solve_one_finger(example_rig: Rig, method: str) -> None:
     assert np.median(_errors(result, sim.truth)) < 0.5
 
 
-def test_motion_prior_beats_per_frame_solves_on_noisy_eight_sensors(example_rig: Rig) -> None:
+def _two_rows_of_four(rig: Rig) -> Rig:
+    """The example rig with a second row of sensors 20 mm nearer the wrist."""
     sensors = []
-    for s in example_rig.sensors:
+    for s in rig.sensors:
         sensors.append(s)
         sensors.append(type(s)(s.id + "b", (s.position[0] - 0.02, *s.position[1:]), s.rotation,
                                s.range_ut))
-    rig = type(example_rig)(example_rig.hand, example_rig.fingers, tuple(sensors),
-                            example_rig.magnet, example_rig.magnets_on)
-    e_none, e_smooth = [], []
+    return type(rig)(rig.hand, rig.fingers, tuple(sensors), rig.magnet, rig.magnets_on)
+
+
+def test_motion_prior_meets_two_degrees_on_noisy_eight_sensors(example_rig: Rig) -> None:
+    """Issue 2's target: 4 fingers, 8 sensors, 0.5 µT noise, exact rig — mean ≤ 2° with the
+    prior, where per-frame solves are about 4° off; the segment repair is what gets there."""
+    rig = _two_rows_of_four(example_rig)
+    e_none, e_plain, e_smooth = [], [], []
     for seed in range(3):
         sim = simulate(rig, make_motion("individual", 50.0, 22.0),
                        SimulationOptions(noise_ut=0.5, seed=seed))
         per_frame = estimate_recording(rig, sim.recording, EstimateOptions(prior="none"))
-        smoothed = estimate_recording(rig, sim.recording, EstimateOptions(prior="smoother"))
+        plain = estimate_recording(rig, sim.recording, EstimateOptions(repair=False))
+        smoothed = estimate_recording(rig, sim.recording, EstimateOptions())
         e_none.append(np.mean(_errors(per_frame, sim.truth)))
+        e_plain.append(np.mean(_errors(plain, sim.truth)))
         e_smooth.append(np.mean(_errors(smoothed, sim.truth)))
-    assert np.mean(e_smooth) < 2.5
-    assert np.mean(e_smooth) < 0.75 * np.mean(e_none)
+    assert max(e_smooth) <= 2.0
+    assert np.mean(e_smooth) < 0.5 * np.mean(e_none)
+    assert np.mean(e_smooth) < np.mean(e_plain)
+
+
+def test_flagged_segments_find_a_windowed_excess() -> None:
+    rng = np.random.default_rng(0)
+    dof = np.full(600, 24.0)
+    chi2 = rng.chisquare(24, 600)
+    assert flagged_segments(chi2, dof, 25, 4.0) == []
+    chi2[200:260] *= 1.3  # 30 % too much residual over 60 frames: invisible frame by frame
+    segments = flagged_segments(chi2, dof, 25, 4.0)
+    assert len(segments) == 1
+    a, b = segments[0]
+    assert 180 <= a <= 220 and 240 <= b <= 285

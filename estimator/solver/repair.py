@@ -1,0 +1,192 @@
+"""Segment repair: find stretches the tracker followed on a wrong branch and re-track them.
+
+A finger that starts moving from the open hand passes a near-singular pose where "this
+finger moved" and "another finger moved" fit one frame almost equally well. The filter may
+commit to the wrong branch and hold it: each frame's residual is then only a little above the
+noise, too little for the per-frame χ² test, but summed over a window it is unmistakable.
+Here such windows are found, candidate branches are taken from multistart solves at the
+window's most informative frame, each candidate is tracked (and smoothed) forward and
+backward from there, and a candidate replaces the tracked states over the padded segment when
+it fits the data clearly better and is more probable as a whole (data χ² plus the motion
+prior's cost of the track).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from estimator import _core
+
+FloatArray = NDArray[np.float64]
+Mask = NDArray[np.uint8]
+
+
+@dataclass(frozen=True)
+class RepairSettings:
+    """window_s: length of the χ² window (s); z: its excess over the degrees of freedom, in
+    standard deviations, that flags a segment; pad_s: time re-tracked either side of a flagged
+    stretch (s); candidates: branches tried per segment; min_gain: data χ² a candidate must
+    save per frame of the segment to be taken; rounds: repair passes."""
+
+    window_s: float = 0.5
+    z: float = 4.0
+    pad_s: float = 1.0
+    candidates: int = 3
+    min_gain: float = 0.5
+    rounds: int = 2
+
+
+def flagged_segments(chi2: FloatArray, dof: FloatArray, window: int, z: float) -> list[tuple[int, int]]:
+    """Half-open frame ranges [a, b) whose χ² over `window` frames is more than z sd above its
+    degrees of freedom; overlapping ranges are merged."""
+    n = chi2.shape[0]
+    w = min(window, n)
+    if w < 2:
+        return []
+    kernel = np.ones(w)
+    c = np.convolve(np.nan_to_num(chi2), kernel, mode="valid")
+    d = np.convolve(dof, kernel, mode="valid")
+    hot = (c - d) > z * np.sqrt(2.0 * np.maximum(d, 1.0))
+    segments: list[tuple[int, int]] = []
+    start = -1
+    for i, flag in enumerate(np.append(hot, False)):
+        if flag and start < 0:
+            start = i
+        elif not flag and start >= 0:
+            end = i - 1 + w
+            if segments and start <= segments[-1][1]:
+                segments[-1] = (segments[-1][0], end)  # overlapping: one segment
+            else:
+                segments.append((start, end))
+            start = -1
+    return segments
+
+
+def _candidates(model: _core.Model, y: FloatArray, mask: Mask, current: FloatArray,
+                current_chi2: float, seeds: FloatArray, noise_ut: float, max_iter: int,
+                count: int) -> list[FloatArray]:
+    """Distinct per-frame minima that fit the frame better than the current state, best
+    first, other than the current branch."""
+    k = model.n_fingers
+    starts = [current.copy()]
+    starts += [np.tile(seed, k) for seed in seeds]
+    for finger in range(k if k > 1 else 0):
+        for seed in seeds:
+            s = current.copy()
+            s[3 * finger:3 * finger + 3] = seed
+            starts.append(s)
+    solved: list[tuple[float, FloatArray]] = []
+    for x0 in starts:
+        x, _, chi2 = model.solve_frame(y, mask, np.ascontiguousarray(x0), noise_ut, max_iter)
+        if np.all(np.isfinite(x)) and np.isfinite(chi2) and chi2 < current_chi2:
+            solved.append((float(chi2), x))
+    solved.sort(key=lambda item: item[0])
+    distinct: list[FloatArray] = [current]
+    for _, x in solved:
+        if all(np.max(np.abs(x - other)) > np.radians(3.0) for other in distinct):
+            distinct.append(x)
+        if len(distinct) > count:
+            break
+    return distinct[1:]
+
+
+def _track_from(tracker: _core.Tracker, x: FloatArray, y: FloatArray, mask: Mask, t: FloatArray,
+                init_cov: FloatArray) -> FloatArray:
+    """Smoothed states over frames 0.. of (y, mask, t), starting from state x at frame 0."""
+    p = x.shape[0]
+    z = np.concatenate([x, np.zeros(p)])
+    dt = float(t[1] - t[0]) if t.shape[0] > 1 else tracker.nominal_dt
+    tracker.set_state(z, init_cov, float(t[0]) - dt, True)
+    states, *_ = tracker.run(y, mask, t, True, y.shape[0])
+    return states
+
+
+def _objective(model: _core.Model, states: FloatArray, y: FloatArray, mask: Mask,
+               noise_ut: float, roughness_var: float, joint: int) -> tuple[float, float]:
+    """(χ² of the data, that plus the motion prior's cost of the track): under the constant-velocity
+    model a second difference of the angles has variance ≈ ⅔ q dt³ (roughness_var). The
+    differences around frame `joint`, where a candidate's two half-tracks meet, are left out
+    (for every track alike)."""
+    predicted = model.predict(np.ascontiguousarray(states))
+    data = float(np.sum(np.where(mask.astype(bool), y - predicted, 0.0) ** 2)) / noise_ut ** 2
+    d2 = np.sum(np.diff(states, n=2, axis=0) ** 2, axis=1)
+    d2[max(0, joint - 2):joint + 1] = 0.0
+    return data, data + float(np.sum(d2)) / roughness_var
+
+
+def _better(model: _core.Model, tracker: _core.Tracker, x: FloatArray, m: int,
+            span: tuple[int, int], t: FloatArray, y: FloatArray, mask: Mask, states: FloatArray,
+            init_cov: FloatArray, roughness_var: float, settings: RepairSettings
+            ) -> tuple[FloatArray, float] | None:
+    """The candidate x at frame m tracked over span [lo, hi) — forward from m and backward
+    from m, each smoothed — with its objective, when it beats the current states there: a
+    better fit to the data by a clear margin, and more probable as a whole."""
+    lo, hi = span
+    noise = tracker.noise_ut
+    forward = _track_from(tracker, x, y[m:hi], mask[m:hi], t[m:hi], init_cov)
+    rev = slice(m, lo - 1 if lo > 0 else None, -1)
+    backward = _track_from(tracker, x, np.ascontiguousarray(y[rev]), np.ascontiguousarray(mask[rev]),
+                           np.ascontiguousarray(-t[rev]), init_cov)
+    track = np.concatenate([backward[:0:-1], forward])
+    data, total = _objective(model, track, y[lo:hi], mask[lo:hi], noise, roughness_var, m - lo)
+    current = _objective(model, states[lo:hi], y[lo:hi], mask[lo:hi], noise, roughness_var, m - lo)
+    if current[0] - data > settings.min_gain * (hi - lo) and total < current[1]:
+        return track, total
+    return None
+
+
+def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatArray, mask: Mask,
+           states: FloatArray, seeds: FloatArray, settings: RepairSettings) -> tuple[FloatArray, int]:
+    """Re-track flagged segments; returns the (possibly) improved states (F, 3K) and how many
+    segments were replaced. y has zeros where mask is 0."""
+    noise = tracker.noise_ut
+    p = states.shape[1]
+    n_frames = states.shape[0]
+    states = states.copy()
+    init_cov = np.diag(np.concatenate([np.full(p, tracker.init_sigma ** 2),
+                                       np.full(p, tracker.init_rate_sigma ** 2)]))
+    # the smoothed states are held by the prior: their χ² is close to the number of readings
+    dof = mask.sum(axis=1).astype(float)
+    dt = float(np.median(np.diff(t))) if n_frames > 1 else tracker.nominal_dt
+    roughness_var = 2.0 / 3.0 * tracker.accel_psd * dt ** 3
+    window = max(3, round(settings.window_s / dt))
+    pad = max(3, round(settings.pad_s / dt))
+    replaced = 0
+    tried: set[tuple[int, int]] = set()
+    for _ in range(settings.rounds):
+        residual = np.where(mask.astype(bool), y - model.predict(np.ascontiguousarray(states)), 0.0)
+        chi2 = np.sum(residual ** 2, axis=1) / noise ** 2
+        segments = flagged_segments(chi2, dof, window, settings.z)
+        if not segments:
+            break
+        changed = False
+        for a, b in segments:
+            if (a, b) in tried:
+                continue  # unchanged since a round that found nothing better
+            tried.add((a, b))
+            lo, hi = max(0, a - pad), min(n_frames, b + pad)
+            m = a + int(np.argmax(chi2[a:b]))
+            cands = _candidates(model, y[m], mask[m], states[m], chi2[m], seeds, noise,
+                                tracker.max_iter, settings.candidates)
+            # a cheap screen over a short window around m, then the whole padded segment
+            near = (max(lo, m - 2 * window), min(hi, m + 2 * window))
+            cands = [x for x in cands
+                     if _better(model, tracker, x, m, near, t, y, mask, states, init_cov,
+                                roughness_var, settings) is not None]
+            best, best_cost = None, np.inf
+            for x in cands:
+                found = _better(model, tracker, x, m, (lo, hi), t, y, mask, states, init_cov,
+                                roughness_var, settings)
+                if found is not None and found[1] < best_cost:
+                    best, best_cost = found
+            if best is not None:
+                states[lo:hi] = best
+                replaced += 1
+                changed = True
+        if not changed:
+            break
+    tracker.initialised = False
+    return states, replaced
