@@ -37,6 +37,9 @@ def add_parser(sub: Any) -> None:
                    help="motion prior: none, filter (causal), smoother (default, offline)")
     p.add_argument("--noise-ut", type=float, default=None,
                    help="sensor noise σ in µT (default: estimated from the recording)")
+    p.add_argument("--accel-psd", type=float, default=EstimateOptions.accel_psd,
+                   help="motion prior: spectral density of angular acceleration, (rad/s²)²/Hz "
+                   f"(default {EstimateOptions.accel_psd}; raise it for fast motion at low rates)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     p.set_defaults(run=run)
 
@@ -47,7 +50,8 @@ def run(args: argparse.Namespace) -> int:
     rec = read_recording(args.recording, rig)
     iron = load_iron(args.iron, args.sensors or rig.sensor_ids) if args.iron else None
     options = EstimateOptions(model=args.model, method=args.method, prior=args.prior,
-                              noise_ut=args.noise_ut).validate("command line")
+                              noise_ut=args.noise_ut, accel_psd=args.accel_psd
+                              ).validate("command line")
     start = time.perf_counter()
     with progress_bar(rec.n_frames, "estimating", args.quiet) as update:
         result = estimate_recording(rig, rec, options, args.fingers, args.sensors, iron, update)
