@@ -1,4 +1,4 @@
-"""The `maghand` command line: simulate, estimate (calibration commands come with issue 3).
+"""The `maghand` command line: simulate, calibrate, estimate.
 
 Bad input ends with a one-line message naming the file and the problem, and exit status 2.
 """
@@ -9,6 +9,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from estimator.cli import calibrate as calibrate_cmd
 from estimator.cli import estimate as estimate_cmd
 from estimator.cli import simulate as simulate_cmd
 from estimator.errors import InputError
@@ -21,6 +22,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="maghand", description="MagHand: finger joint angles from fingertip magnets.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     simulate_cmd.add_parser(sub)
+    calibrate_cmd.add_parser(sub)
     estimate_cmd.add_parser(sub)
     return parser
 

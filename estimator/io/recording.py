@@ -37,11 +37,25 @@ def sensor_columns(sensor_ids: list[str]) -> list[str]:
     return [f"{sid}_{axis}" for sid in sensor_ids for axis in AXES]
 
 
-def read_recording(path: str | Path, rig: Rig) -> Recording:
-    """Read a recording for the rig's sensors (columns matched by name)."""
+def sensors_in_header(source: str, header: list[str]) -> list[str]:
+    """Sensor ids with all three columns <id>_x, <id>_y, <id>_z, in the order of the file."""
+    ids = [name[:-2] for name in header if name.endswith("_x")]
+    ids = [sid for sid in ids if f"{sid}_y" in header and f"{sid}_z" in header]
+    if not ids:
+        raise InputError(source, "line 1: no sensor columns (<id>_x,<id>_y,<id>_z)")
+    return ids
+
+
+def read_recording(path: str | Path, rig: Rig | None = None) -> Recording:
+    """Read a recording for the rig's sensors (columns matched by name); without a rig, for
+    every sensor whose three columns are in the header."""
     source = str(path)
-    ids = rig.sensor_ids
-    header, values = read_table(path, ["t", *sensor_columns(ids)])
+    if rig is not None:
+        ids = rig.sensor_ids
+        header, values = read_table(path, ["t", *sensor_columns(ids)])
+    else:
+        header, values = read_table(path, ["t"])
+        ids = sensors_in_header(source, header)
     col = {name: i for i, name in enumerate(header)}
     t = values[:, col["t"]]
     check_time(source, t)

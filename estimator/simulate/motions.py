@@ -129,13 +129,14 @@ def make_motion(name: str, rate: float = 50.0, duration: float | None = None) ->
 
 
 def figure8_orientation(t: FloatArray) -> FloatArray:
-    """Rotation vectors (F, 3) rad that sweep the sphere of orientations: yaw turns fully
-    while pitch and roll trace a figure eight."""
+    """Euler angles xyz (F, 3) rad that sweep the sphere of orientations: roll swings through
+    ±180°, pitch rocks nine times and yaw turns three times over the recording (about two
+    thirds of the field directions are visited, as a careful figure-eight would)."""
     period = max(float(t[-1]), 1.0) if t.size else 1.0
     u = 2 * np.pi * t / period
-    yaw = 2.0 * u
-    pitch = 1.2 * np.sin(2 * u)
-    roll = 1.4 * np.sin(u)
+    yaw = 3.0 * u
+    pitch = 1.4 * np.sin(9 * u)
+    roll = np.pi * np.sin(u)
     return np.stack([roll, pitch, yaw], axis=-1)
 
 

@@ -1,0 +1,154 @@
+"""Iron calibration from a figure-eight recording (magnets off): three methods.
+
+Every reading of a sensor turned through many orientations in a uniform field lies on an
+ellipsoid around its hard-iron offset; calibration maps it back onto a sphere. The methods:
+
+- 'naive' (thesis Eq. 4.4–4.5): offsets from per-axis min/max, per-axis scale to a common radius;
+- 'freescale' (Freescale AN4246): linear least squares for the offset and the field magnitude,
+  no soft iron;
+- 'ellipsoid': a general quadric fit (offset + symmetric soft-iron matrix).
+
+All sensors are equalised to one common field magnitude (the mean of their own fits); the overall
+gain common to all sensors is left to the fitting gesture (conventions.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from estimator.calibration.iron import IronCalibration, SensorIron
+from estimator.errors import InputError
+
+FloatArray = NDArray[np.float64]
+IronMethod = Literal["naive", "freescale", "ellipsoid"]
+IRON_METHODS: tuple[IronMethod, ...] = ("naive", "freescale", "ellipsoid")
+
+#: Below this share of the sphere of field directions a recording is rejected.
+MIN_COVERAGE = 0.35
+_CELLS = 100  # near-equal-area cells (Fibonacci points) for the coverage measure
+
+
+@dataclass(frozen=True)
+class IronFitReport:
+    """coverage: per sensor, the share of directions visited (0–1); spread: per sensor, the
+    relative standard deviation of calibrated magnitudes (quality; 0 = a perfect sphere)."""
+
+    coverage: dict[str, float]
+    spread: dict[str, float]
+
+    @property
+    def min_coverage(self) -> float:
+        return min(self.coverage.values())
+
+    @property
+    def max_spread(self) -> float:
+        return max(self.spread.values())
+
+
+def _fibonacci_sphere(n: int) -> FloatArray:
+    i = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * i / n
+    phi = np.pi * (3.0 - np.sqrt(5.0)) * i
+    r = np.sqrt(1.0 - z * z)
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=-1)
+
+
+_CENTRES = _fibonacci_sphere(_CELLS)
+
+
+def coverage(vectors: FloatArray) -> float:
+    """Share of the sphere of directions visited by vectors (M, 3), from 0 to 1."""
+    norm = np.linalg.norm(vectors, axis=-1)
+    v = vectors[norm > 0] / norm[norm > 0, None]
+    if v.shape[0] == 0:
+        return 0.0
+    cells = np.argmax(v @ _CENTRES.T, axis=1)
+    return float(np.unique(cells).size / _CELLS)
+
+
+def _fit_naive(b: FloatArray) -> tuple[FloatArray, FloatArray, float]:
+    lo, hi = b.min(axis=0), b.max(axis=0)
+    offset = 0.5 * (lo + hi)
+    half = 0.5 * (hi - lo)
+    radius = float(np.mean(half))
+    return offset, np.diag(radius / half), radius
+
+
+def _fit_freescale(b: FloatArray) -> tuple[FloatArray, FloatArray, float]:
+    # |b|² = 2 bᵀ h + (B² − |h|²): linear in (h, B² − |h|²)
+    design = np.column_stack([2.0 * b, np.ones(b.shape[0])])
+    sol, *_ = np.linalg.lstsq(design, np.sum(b * b, axis=1), rcond=None)
+    offset = sol[:3]
+    radius = float(np.sqrt(max(sol[3] + offset @ offset, 1e-12)))
+    return offset, np.eye(3), radius
+
+
+def _fit_ellipsoid(b: FloatArray) -> tuple[FloatArray, FloatArray, float]:
+    # (b − h)ᵀ A (b − h) = 1 written as a quadric with 9 free coefficients (constant fixed to 1)
+    x, y, z = b.T
+    design = np.column_stack([x * x, y * y, z * z, 2 * x * y, 2 * x * z, 2 * y * z,
+                              2 * x, 2 * y, 2 * z])
+    coef, *_ = np.linalg.lstsq(design, np.ones(b.shape[0]), rcond=None)
+    q = np.array([[coef[0], coef[3], coef[4]], [coef[3], coef[1], coef[5]],
+                  [coef[4], coef[5], coef[2]]])
+    offset = -np.linalg.solve(q, coef[6:9])
+    scale = 1.0 + offset @ q @ offset
+    a = q / scale
+    w, v = np.linalg.eigh(a)
+    if np.any(w <= 0):
+        raise ValueError("the readings do not lie on an ellipsoid")
+    radius = float(np.prod(w) ** (-1.0 / 6.0))  # radius of the sphere of equal volume
+    root = (v * np.sqrt(w)) @ v.T  # A^½: maps the ellipsoid onto the unit sphere
+    return offset, radius * root, radius
+
+
+_FITS = {"naive": _fit_naive, "freescale": _fit_freescale, "ellipsoid": _fit_ellipsoid}
+
+
+def fit_iron(raw: FloatArray, usable: NDArray[np.bool_], sensor_ids: list[str],
+             method: IronMethod = "ellipsoid", source: str = "recording",
+             min_coverage: float = MIN_COVERAGE) -> tuple[IronCalibration, IronFitReport]:
+    """Iron calibration of every sensor from raw readings (F, N, 3) µT of a figure-eight.
+
+    Raises InputError (naming the source and the sensor) when a sensor has too few complete
+    readings, when the orientations cover less than min_coverage of the sphere, or when its
+    readings do not fit the method's surface.
+    """
+    if method not in _FITS:
+        raise InputError(source, f"unknown iron method '{method}' ({', '.join(IRON_METHODS)})")
+    offsets, matrices, radii, spreads, covers = [], [], [], {}, {}
+    for n, sid in enumerate(sensor_ids):
+        b = raw[:, n][np.all(usable[:, n], axis=1)]
+        if b.shape[0] < 20:
+            raise InputError(source, f"sensor '{sid}': only {b.shape[0]} complete readings, "
+                             "at least 20 are needed")
+        try:
+            offset, matrix, radius = _FITS[method](b)
+        except (ValueError, np.linalg.LinAlgError):
+            raise InputError(source, f"sensor '{sid}': the readings do not fit an ellipsoid; "
+                             "turn the hand through more orientations") from None
+        calibrated = (b - offset) @ matrix.T
+        covers[sid] = coverage(calibrated)
+        if covers[sid] < min_coverage:
+            raise InputError(source, f"sensor '{sid}': the figure-eight covered "
+                             f"{100 * covers[sid]:.0f} % of the orientations, at least "
+                             f"{100 * min_coverage:.0f} % are needed; turn the hand further")
+        offsets.append(offset)
+        matrices.append(matrix)
+        radii.append(radius)
+    common = float(np.mean(radii))
+    sensors: dict[str, SensorIron] = {}
+    for n, sid in enumerate(sensor_ids):
+        matrix = matrices[n] * (common / radii[n])
+        sensors[sid] = SensorIron(offsets[n], matrix)
+        b = raw[:, n][np.all(usable[:, n], axis=1)]
+        magnitude = np.linalg.norm((b - offsets[n]) @ matrix.T, axis=1)
+        spreads[sid] = float(np.std(magnitude) / np.mean(magnitude))
+    report = IronFitReport(covers, spreads)
+    extra = {"coverage": {k: round(v, 4) for k, v in covers.items()},
+             "spread": {k: round(v, 6) for k, v in spreads.items()}}
+    return IronCalibration(method, common, sensors, extra), report

@@ -1,0 +1,49 @@
+"""`maghand calibrate iron|fit`: calibration files from a figure-eight or a fitting gesture."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+import numpy as np
+
+from estimator.calibration.iron import save_iron
+from estimator.calibration.iron_fit import IRON_METHODS, MIN_COVERAGE, fit_iron
+from estimator.cli.common import output_path
+from estimator.io import read_recording
+from estimator.pipeline import usable_readings
+from estimator.rig import load_rig
+
+
+def add_parser(sub: Any) -> None:
+    p = sub.add_parser("calibrate", help="make calibration files",
+                       description="Calibration files from calibration recordings.")
+    kinds = p.add_subparsers(dest="kind", required=True, metavar="KIND")
+    iron = kinds.add_parser("iron", help="hard/soft iron from a figure-eight without magnets",
+                            description="Hard- and soft-iron calibration of every sensor from a "
+                            "recording of the hand turned through many orientations, magnets off.")
+    iron.add_argument("recording", help="figure-eight recording CSV")
+    iron.add_argument("-o", "--output", required=True, help="iron calibration JSON to write")
+    iron.add_argument("--method", choices=IRON_METHODS, default="ellipsoid",
+                      help="naive (thesis min/max), freescale (AN4246), ellipsoid (default)")
+    iron.add_argument("--rig", help="rig JSON (optional): sensor ids and saturation ranges")
+    iron.add_argument("--min-coverage", type=float, default=MIN_COVERAGE,
+                      help=f"reject below this share of orientations (default {MIN_COVERAGE})")
+    iron.add_argument("--quiet", action="store_true", help="no summary")
+    iron.set_defaults(run=run_iron)
+
+
+def run_iron(args: argparse.Namespace) -> int:
+    rig = load_rig(args.rig) if args.rig else None
+    out = output_path(args.output, "iron calibration")
+    rec = read_recording(args.recording, rig)
+    usable = usable_readings(rig, rec, rec.sensor_ids) if rig else np.isfinite(rec.raw)
+    cal, report = fit_iron(rec.raw, usable, rec.sensor_ids, args.method, rec.source,
+                           args.min_coverage)
+    save_iron(out, cal)
+    if not args.quiet:
+        print(f"iron ({args.method}): field {cal.field_ut:.2f} µT; coverage "
+              f"{100 * report.min_coverage:.0f} % (worst sensor); magnitude spread "
+              f"{100 * report.max_spread:.2f} % (worst sensor)", file=sys.stderr)
+    return 0
