@@ -10,6 +10,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from estimator.calibration.fit import apply_fit_to_rig, background_readings
+from estimator.calibration.gesture import FitCalibration
 from estimator.calibration.iron import IronCalibration, apply_iron
 from estimator.io.recording import Recording
 from estimator.model import Geometry, compiled_model, geometry, predict_readings
@@ -41,9 +43,11 @@ def usable_readings(rig: Rig, rec: Recording, sensor_ids: list[str]) -> NDArray[
 
 
 def measurements(rig: Rig, rec: Recording, geom: Geometry,
-                 iron: IronCalibration | None = None, model: str = "cylinder") -> Measurements:
-    """What the solver compares with its model: calibrated readings, minus the field of
-    magnet-wearing fingers that are not estimated (held at the open-hand pose)."""
+                 iron: IronCalibration | None = None, model: str = "cylinder",
+                 background: FloatArray | None = None) -> Measurements:
+    """What the solver compares with its model: calibrated readings, minus the background
+    field (F, N, 3) µT in sensor axes when given, minus the field of magnet-wearing fingers
+    that are not estimated (held at the open-hand pose)."""
     sensors = list(geom.sensor_ids)
     idx = [rec.sensor_ids.index(s) for s in sensors]
     raw = rec.raw[:, idx]
@@ -52,6 +56,8 @@ def measurements(rig: Rig, rec: Recording, geom: Geometry,
         y, usable = apply_iron(raw, usable, sensors, iron)
     else:
         y = np.where(usable, raw, 0.0)
+    if background is not None:
+        y = y - background
     others = [f for f in rig.magnets_on if f not in geom.fingers]
     if others:
         fixed = geometry(rig, others, sensors)
@@ -62,12 +68,18 @@ def measurements(rig: Rig, rec: Recording, geom: Geometry,
 
 def estimate_recording(rig: Rig, rec: Recording, options: EstimateOptions,
                        fingers: list[str] | None = None, sensors: list[str] | None = None,
-                       iron: IronCalibration | None = None,
+                       iron: IronCalibration | None = None, fit: FitCalibration | None = None,
                        progress: Progress | None = None) -> EstimateResult:
-    """Poses of the chosen fingers (default all magnet-wearing) from the chosen sensors."""
+    """Poses of the chosen fingers (default all magnet-wearing) from the chosen sensors; with a
+    fit, on the fitted rig with its background removed (IMU-turned when there are quaternions)."""
     options = options.validate()
+    background = None
+    if fit is not None:
+        rig = apply_fit_to_rig(rig, fit)
     geom = geometry(rig, fingers, sensors)
-    meas = measurements(rig, rec, geom, iron, options.model)
+    if fit is not None:
+        background = background_readings(geom, rec, fit)
+    meas = measurements(rig, rec, geom, iron, options.model, background)
     model = compiled_model(geom, options.model)
     n = rec.n_frames
     return estimate_sequence(model, list(geom.fingers), rec.t, meas.y.reshape(n, -1),

@@ -8,7 +8,9 @@ from typing import Any
 
 import numpy as np
 
-from estimator.calibration.iron import save_iron
+from estimator.calibration.fit import calibrate_fit
+from estimator.calibration.gesture import save_fit
+from estimator.calibration.iron import load_iron, save_iron
 from estimator.calibration.iron_fit import IRON_METHODS, MIN_COVERAGE, fit_iron
 from estimator.cli.common import output_path
 from estimator.io import read_recording
@@ -32,6 +34,33 @@ def add_parser(sub: Any) -> None:
                       help=f"reject below this share of orientations (default {MIN_COVERAGE})")
     iron.add_argument("--quiet", action="store_true", help="no summary")
     iron.set_defaults(run=run_iron)
+    fit = kinds.add_parser("fit", help="background and rig self-calibration from the gesture",
+                           description="Fit calibration from the MCP-90° fitting gesture: the "
+                           "background field, a common gain and the hand dimensions.")
+    fit.add_argument("recording", help="fitting-gesture recording CSV")
+    fit.add_argument("--rig", required=True, help="rig JSON (caliper values are the priors)")
+    fit.add_argument("--iron", help="iron calibration JSON")
+    fit.add_argument("-o", "--output", required=True, help="fit calibration JSON to write")
+    fit.add_argument("--quiet", action="store_true", help="no summary")
+    fit.set_defaults(run=run_fit)
+
+
+def run_fit(args: argparse.Namespace) -> int:
+    rig = load_rig(args.rig)
+    out = output_path(args.output, "fit calibration")
+    rec = read_recording(args.recording, rig)
+    iron = load_iron(args.iron, rig.sensor_ids) if args.iron else None
+    if not args.quiet:
+        print("fitting the gesture (bundle adjustment over its frames) ...", file=sys.stderr)
+    fit = calibrate_fit(rig, rec, iron)
+    save_fit(out, fit)
+    if not args.quiet:
+        bends = len(fit.extra["segments"]["bends"])
+        print(f"fit: {bends} bends; gain {fit.gain:.3f}; background "
+              f"{np.linalg.norm(fit.background_h_ut):.1f} µT; residual "
+              f"{fit.extra['residual_uT']:.2f} µT (noise {fit.extra['noise_uT']:.2f} µT)",
+              file=sys.stderr)
+    return 0
 
 
 def run_iron(args: argparse.Namespace) -> int:

@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from estimator.calibration.gesture import load_fit
 from estimator.calibration.iron import load_iron
 from estimator.cli.common import name_list, output_path, progress_bar
 from estimator.io import read_recording, write_poses
@@ -25,6 +26,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("recording", help="recording CSV (formats.md)")
     p.add_argument("--rig", required=True, help="rig JSON: hand dimensions, sensors, magnets")
     p.add_argument("--iron", help="iron calibration JSON (maghand calibrate iron)")
+    p.add_argument("--fit", help="fit calibration JSON (maghand calibrate fit)")
     p.add_argument("-o", "--output", required=True, help="poses CSV to write")
     p.add_argument("--model", choices=FIELD_MODELS, default="cylinder")
     p.add_argument("--fingers", type=name_list, help="fingers to estimate, e.g. index,middle "
@@ -49,12 +51,14 @@ def run(args: argparse.Namespace) -> int:
     out = output_path(args.output, "poses")
     rec = read_recording(args.recording, rig)
     iron = load_iron(args.iron, args.sensors or rig.sensor_ids) if args.iron else None
+    fit = load_fit(args.fit, args.sensors or rig.sensor_ids, list(rig.magnets_on)) if args.fit else None
     options = EstimateOptions(model=args.model, method=args.method, prior=args.prior,
                               noise_ut=args.noise_ut, accel_psd=args.accel_psd
                               ).validate("command line")
     start = time.perf_counter()
     with progress_bar(rec.n_frames, "estimating", args.quiet) as update:
-        result = estimate_recording(rig, rec, options, args.fingers, args.sensors, iron, update)
+        result = estimate_recording(rig, rec, options, args.fingers, args.sensors, iron, fit,
+                                    update)
     elapsed = time.perf_counter() - start
     write_poses(out, result.poses())
     if not args.quiet:

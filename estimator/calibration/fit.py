@@ -1,0 +1,107 @@
+"""From a fitting-gesture recording to a fit calibration (background, gain, hand dimensions)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
+
+from estimator.calibration.gesture import FitCalibration, segment_gesture
+from estimator.calibration.iron import IronCalibration
+from estimator.calibration.selfcal import Priors, self_calibrate
+from estimator.errors import InputError
+from estimator.io.recording import Recording
+from estimator.model import Geometry, compiled_model, geometry, predict_readings
+from estimator.rig import Finger, Rig
+from estimator.solver import EstimateOptions, estimate_sequence
+from estimator.solver.noise import estimate_noise
+
+FloatArray = NDArray[np.float64]
+MIN_FLEXION_DEG = 50.0
+MAX_FRAMES = 250  # gesture frames used by the bundle adjustment
+
+
+def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
+                  priors: Priors | None = None) -> FitCalibration:
+    """Fit calibration of the rig's magnet-wearing fingers from a fitting gesture."""
+    from estimator.pipeline import measurements  # the pipeline imports this module's users
+
+    geom = geometry(rig)
+    meas = measurements(rig, rec, geom, iron)
+    n = rec.n_frames
+    segments = segment_gesture(rec.t, meas.y, meas.usable, rec.source)
+    bends = [f for a, b in segments.bends for f in range(a, b)]
+    if np.mean(~meas.usable[bends]) > 0.3:
+        raise InputError(rec.source, "more than 30 % of the readings during the bends are "
+                         "saturated or missing; move the bracket or use weaker magnets")
+    a, b = segments.rest
+    rest = np.nanmean(np.where(meas.usable[a:b], meas.y[a:b], np.nan), axis=0)  # (N, 3)
+    open_readings = predict_readings(geom, np.zeros((geom.n_fingers, 3)))
+    per_sensor_bg = rest - open_readings
+    background_h = np.mean(np.einsum("nij,nj->ni", geom.sensor_rotations, per_sensor_bg), axis=0)
+    # first guess of the gesture's poses with the caliper rig and the rest background
+    y = (meas.y - per_sensor_bg).reshape(n, -1)
+    mask = meas.usable.reshape(n, -1).astype(np.uint8)
+    noise = estimate_noise(y, mask.astype(bool))
+    guess = estimate_sequence(compiled_model(geom), list(geom.fingers), rec.t,
+                              np.ascontiguousarray(y), np.ascontiguousarray(mask), EstimateOptions())
+    peak = np.degrees(np.nanmax(guess.states[:, :, 0], axis=0))
+    weak = [f for f, p in zip(geom.fingers, peak, strict=True) if not p >= MIN_FLEXION_DEG]
+    if weak:
+        raise InputError(rec.source, f"not enough flexion of {', '.join(weak)} (MCP reached "
+                         f"{np.nanmin(peak):.0f}°, about 90° is needed)")
+    used = np.unique(np.linspace(0, n - 1, min(n, MAX_FRAMES)).astype(int))
+    cal = self_calibrate(geom, meas.y[used], meas.usable[used], np.nan_to_num(guess.states[used]),
+                         background_h, noise, priors or Priors())
+    if cal.residual_ut > 5.0 * noise + 1.0:
+        raise InputError(rec.source, f"the gesture does not fit the rig (residual "
+                         f"{cal.residual_ut:.2f} µT against noise {noise:.2f} µT): wrong "
+                         f"fingers moved, or the PIP joints bent")
+    fixed = cal.correction.apply(geom)
+    sensor_bg = {sid: geom.sensor_rotations[i].T @ cal.correction.background_h
+                 for i, sid in enumerate(geom.sensor_ids)}
+    world = None
+    if rec.quaternions is not None and np.all(np.isfinite(rec.quaternions[a:b])):
+        q = rec.quaternions[a:b]
+        world = Rotation.from_quat(q[:, [1, 2, 3, 0]]).apply(cal.correction.background_h).mean(axis=0)
+    fingers = {name: ((1e3 * fixed.mcp[i, 0], 1e3 * fixed.mcp[i, 1], 1e3 * fixed.mcp[i, 2]),
+                      (1e3 * fixed.bones[i, 0], 1e3 * fixed.bones[i, 1], 1e3 * fixed.bones[i, 2]))
+               for i, name in enumerate(geom.fingers)}
+    extra = {"noise_uT": round(noise, 4), "residual_uT": round(cal.residual_ut, 4),
+             "identifiability": {k: {"value": round(float(v), 4), "sd": round(float(s), 4),
+                                     "prior_sd": None if not np.isfinite(p) else round(float(p), 4)}
+                                 for k, (v, s, p) in cal.parameters.items()},
+             "segments": {"rest": [round(float(rec.t[a]), 3), round(float(rec.t[b - 1]), 3)],
+                          "bends": [[round(float(rec.t[s]), 3), round(float(rec.t[e - 1]), 3)]
+                                    for s, e in segments.bends]}}
+    return FitCalibration(cal.correction.gain, cal.correction.background_h, sensor_bg,
+                          fingers, world, extra)
+
+
+def apply_fit_to_rig(rig: Rig, fit: FitCalibration) -> Rig:
+    """The rig with the fitted hand dimensions and the gain folded into the remanence."""
+    fingers = dict(rig.fingers)
+    for name, (mcp, bones) in fit.fingers.items():
+        if name in fingers:
+            fingers[name] = Finger(name, (mcp[0] / 1e3, mcp[1] / 1e3, mcp[2] / 1e3),
+                                   (bones[0] / 1e3, bones[1] / 1e3, bones[2] / 1e3))
+    magnet = replace(rig.magnet, remanence=rig.magnet.remanence * fit.gain)
+    return replace(rig, fingers=fingers, magnet=magnet)
+
+
+def background_readings(geom: Geometry, rec: Recording, fit: FitCalibration,
+                        use_imu: bool = True) -> FloatArray:
+    """Background (F, N, 3) µT in sensor axes: the world field turned into the hand frame by
+    the IMU where the recording and the fit have quaternions, else the static background."""
+    static = np.array([fit.sensor_background_ut[sid] for sid in geom.sensor_ids])
+    if not use_imu or rec.quaternions is None or fit.earth_field_world_ut is None:
+        return np.broadcast_to(static, (rec.n_frames, *static.shape)).copy()
+    q = rec.quaternions
+    good = np.all(np.isfinite(q), axis=1)
+    field_h = np.tile(fit.background_h_ut, (rec.n_frames, 1))
+    # B_H = R(q)ᵀ B_W: the inverse rotation of the world field
+    field_h[good] = Rotation.from_quat(q[good][:, [1, 2, 3, 0]]).inv().apply(fit.earth_field_world_ut)
+    out: FloatArray = np.einsum("nji,fj->fni", geom.sensor_rotations, field_h)
+    return out

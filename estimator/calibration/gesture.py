@@ -1,0 +1,166 @@
+"""The fitting gesture (MCP-90°): segmentation, checks, and the fit file it produces.
+
+The gesture: hand still, fingers straight for about 2 s, then the magnet-wearing fingers bend
+at the knuckles to about 90° (PIP and DIP straight) and back, twice. From it come the static
+background field and the rig corrections (estimator.calibration.selfcal).
+
+fit.json keys (version 1):
+- "method": "selfcal"; "noise_uT": σ of the gesture's readings;
+- "gain": common factor on the magnets' field (effective remanence × sensor gain);
+- "background_H_uT": the uniform background (earth) field in the hand frame while still;
+- "earth_field_world_uT" (only when the gesture had IMU quaternions): the same field in the world;
+- "sensors": {id: {"background_uT": [x, y, z]}} — the background in each sensor's axes;
+- "fingers": {name: {"mcp_mm": [...], "bones_mm": [...]}} — the corrected hand dimensions;
+- "identifiability": {parameter: {"value", "sd", "prior_sd"}}; "residual_uT";
+- "segments": {"rest": [t0, t1], "bends": [[t0, t1], ...]}.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from estimator.errors import InputError
+
+FloatArray = NDArray[np.float64]
+
+MIN_REST_S = 1.0
+MAX_REST_SPREAD_UT = 3.0  # sd of a sensor's readings while the hand should be still
+
+
+@dataclass(frozen=True)
+class Segments:
+    """Frame ranges (half-open) of the rest phase and of each bend (flexion and extension)."""
+
+    rest: tuple[int, int]
+    bends: list[tuple[int, int]]
+
+
+def segment_gesture(t: FloatArray, y: FloatArray, usable: NDArray[np.bool_],
+                    source: str) -> Segments:
+    """Find the rest phase and the bends from the change of the readings (F, N, 3) against
+    the first frames; a bad take raises InputError with the reason."""
+    ok: NDArray[np.bool_] = np.all(usable, axis=-1)
+    n0 = max(5, int(np.searchsorted(t, t[0] + 0.5)))
+    base = np.nanmedian(np.where(ok[:n0, :, None], y[:n0], np.nan), axis=0)
+    change = np.nanmean(np.linalg.norm(np.where(ok[..., None], y - base, np.nan), axis=-1), axis=1)
+    change = np.nan_to_num(change, nan=0.0)
+    peak = float(np.max(change))
+    if peak < 5.0:
+        raise InputError(source, "no flexion found: the readings hardly change (did the fingers "
+                         "with magnets bend?)")
+    moving = change > 0.2 * peak
+    first = int(np.argmax(change > max(2.0, 0.02 * peak)))  # end of the rest phase
+    rest = (0, first)
+    if t[first] - t[0] < MIN_REST_S:
+        raise InputError(source, f"the hand was still for only {t[first] - t[0]:.1f} s at the "
+                         f"start; hold it still with straight fingers for about 2 s")
+    spread = np.nanstd(np.where(ok[:first, :, None], y[:first], np.nan), axis=0)
+    if np.nanmax(spread) > MAX_REST_SPREAD_UT:
+        raise InputError(source, f"the hand moved during the rest phase (readings varied by "
+                             f"{np.nanmax(spread):.1f} µT); keep the hand still")
+    high = change > 0.5 * peak
+    bends: list[tuple[int, int]] = []
+    i = first
+    while i < len(change):
+        if high[i]:
+            j = i
+            while j < len(change) and moving[j]:
+                j += 1
+            start = i
+            while start > first and moving[start - 1]:
+                start -= 1
+            bends.append((start, j))
+            i = j
+        else:
+            i += 1
+    return Segments(rest, bends)
+
+
+@dataclass(frozen=True)
+class FitCalibration:
+    """What estimate needs from the gesture (see the module docstring for the file keys)."""
+
+    gain: float
+    background_h_ut: FloatArray
+    sensor_background_ut: dict[str, FloatArray]
+    fingers: dict[str, tuple[tuple[float, float, float], tuple[float, float, float]]]  # mm
+    earth_field_world_ut: FloatArray | None
+    extra: dict[str, Any]
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"version": 1, "method": "selfcal", **self.extra,
+                               "gain": round(self.gain, 6),
+                               "background_H_uT": [round(float(v), 4) for v in self.background_h_ut],
+                               "sensors": {sid: {"background_uT": [round(float(v), 4) for v in b]}
+                                           for sid, b in self.sensor_background_ut.items()},
+                               "fingers": {name: {"mcp_mm": [round(v, 3) for v in mcp],
+                                                  "bones_mm": [round(v, 3) for v in bones]}
+                                           for name, (mcp, bones) in self.fingers.items()}}
+        if self.earth_field_world_ut is not None:
+            out["earth_field_world_uT"] = [round(float(v), 4) for v in self.earth_field_world_ut]
+        return out
+
+
+def save_fit(path: str | Path, fit: FitCalibration) -> None:
+    Path(path).write_text(json.dumps(fit.to_dict(), indent=2) + "\n", encoding="utf-8")
+
+
+def _vector(value: Any, n: int, key: str, source: str) -> FloatArray:
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        arr = np.zeros(0)
+    if arr.shape != (n,) or not all(math.isfinite(v) for v in arr):
+        raise InputError(source, f"key '{key}' must be {n} numbers")
+    return arr
+
+
+def load_fit(path: str | Path, sensor_ids: list[str], fingers: list[str]) -> FitCalibration:
+    """Read a fit file; every named sensor needs a background, every finger is optional."""
+    source = str(path)
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise InputError(source, f"cannot read fit calibration ({exc.strerror})") from None
+    except json.JSONDecodeError as exc:
+        raise InputError(source, f"not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    if not isinstance(data, dict):
+        raise InputError(source, "a fit calibration must be a JSON object")
+    gain = data.get("gain", 1.0)
+    if not isinstance(gain, int | float) or isinstance(gain, bool) or not 0.2 < gain < 5:
+        raise InputError(source, "key 'gain' must be a number between 0.2 and 5")
+    background = _vector(data.get("background_H_uT"), 3, "background_H_uT", source)
+    sensors_raw = data.get("sensors")
+    if not isinstance(sensors_raw, dict):
+        raise InputError(source, "key 'sensors' must be an object with one entry per sensor")
+    backgrounds: dict[str, FloatArray] = {}
+    for sid in sensor_ids:
+        entry = sensors_raw.get(sid)
+        if not isinstance(entry, dict):
+            raise InputError(source, f"no background for sensor '{sid}' in key 'sensors'")
+        backgrounds[sid] = _vector(entry.get("background_uT"), 3, f"sensors.{sid}.background_uT",
+                                   source)
+    fingers_raw = data.get("fingers", {})
+    if not isinstance(fingers_raw, dict):
+        raise InputError(source, "key 'fingers' must be an object")
+    dims: dict[str, tuple[tuple[float, float, float], tuple[float, float, float]]] = {}
+    for name in fingers:
+        if name in fingers_raw:
+            entry = fingers_raw[name]
+            if not isinstance(entry, dict):
+                raise InputError(source, f"key 'fingers.{name}' must be an object")
+            mcp = _vector(entry.get("mcp_mm"), 3, f"fingers.{name}.mcp_mm", source)
+            bones = _vector(entry.get("bones_mm"), 3, f"fingers.{name}.bones_mm", source)
+            if np.any(bones <= 0):
+                raise InputError(source, f"key 'fingers.{name}.bones_mm' must be positive")
+            dims[name] = ((mcp[0], mcp[1], mcp[2]), (bones[0], bones[1], bones[2]))
+    earth = data.get("earth_field_world_uT")
+    world = _vector(earth, 3, "earth_field_world_uT", source) if earth is not None else None
+    return FitCalibration(float(gain), background, backgrounds, dims, world, {})
