@@ -6,7 +6,6 @@ name the file and key, and `Rig.to_dict` writes it back in the file's units (mm)
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -16,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from estimator.errors import InputError
+from estimator.jsonfile import read_json
 
 FINGERS: tuple[str, ...] = ("index", "middle", "ring", "pinky")
 FloatArray = NDArray[np.float64]
@@ -119,16 +119,7 @@ def default_rig() -> Rig:
 
 def load_rig(path: str | Path) -> Rig:
     """Read and validate a rig file; raises InputError naming the file and key."""
-    source = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputError(source, f"cannot read rig file ({exc.strerror})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(source, f"not valid JSON (line {exc.lineno}: {exc.msg})") from None
-    return rig_from_dict(data, source)
+    return rig_from_dict(read_json(path, "rig file"), str(path))
 
 
 def rig_from_dict(data: Any, source: str = "rig") -> Rig:

@@ -18,7 +18,6 @@ fit.json keys (version 1):
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from estimator.errors import InputError
+from estimator.jsonfile import number_array, read_json_object
 
 FloatArray = NDArray[np.float64]
 
@@ -112,31 +112,14 @@ def save_fit(path: str | Path, fit: FitCalibration) -> None:
     Path(path).write_text(json.dumps(fit.to_dict(), indent=2) + "\n", encoding="utf-8")
 
 
-def _vector(value: Any, n: int, key: str, source: str) -> FloatArray:
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        arr = np.zeros(0)
-    if arr.shape != (n,) or not all(math.isfinite(v) for v in arr):
-        raise InputError(source, f"key '{key}' must be {n} numbers")
-    return arr
-
-
 def load_fit(path: str | Path, sensor_ids: list[str], fingers: list[str]) -> FitCalibration:
     """Read a fit file; every named sensor needs a background, every finger is optional."""
     source = str(path)
-    try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise InputError(source, f"cannot read fit calibration ({exc.strerror})") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(source, f"not valid JSON (line {exc.lineno}: {exc.msg})") from None
-    if not isinstance(data, dict):
-        raise InputError(source, "a fit calibration must be a JSON object")
+    data = read_json_object(path, "fit calibration")
     gain = data.get("gain", 1.0)
     if not isinstance(gain, int | float) or isinstance(gain, bool) or not 0.2 < gain < 5:
         raise InputError(source, "key 'gain' must be a number between 0.2 and 5")
-    background = _vector(data.get("background_H_uT"), 3, "background_H_uT", source)
+    background = number_array(data.get("background_H_uT"), (3,), "background_H_uT", source)
     sensors_raw = data.get("sensors")
     if not isinstance(sensors_raw, dict):
         raise InputError(source, "key 'sensors' must be an object with one entry per sensor")
@@ -145,8 +128,8 @@ def load_fit(path: str | Path, sensor_ids: list[str], fingers: list[str]) -> Fit
         entry = sensors_raw.get(sid)
         if not isinstance(entry, dict):
             raise InputError(source, f"no background for sensor '{sid}' in key 'sensors'")
-        backgrounds[sid] = _vector(entry.get("background_uT"), 3, f"sensors.{sid}.background_uT",
-                                   source)
+        backgrounds[sid] = number_array(entry.get("background_uT"), (3,),
+                                        f"sensors.{sid}.background_uT", source)
     fingers_raw = data.get("fingers", {})
     if not isinstance(fingers_raw, dict):
         raise InputError(source, "key 'fingers' must be an object")
@@ -156,11 +139,11 @@ def load_fit(path: str | Path, sensor_ids: list[str], fingers: list[str]) -> Fit
             entry = fingers_raw[name]
             if not isinstance(entry, dict):
                 raise InputError(source, f"key 'fingers.{name}' must be an object")
-            mcp = _vector(entry.get("mcp_mm"), 3, f"fingers.{name}.mcp_mm", source)
-            bones = _vector(entry.get("bones_mm"), 3, f"fingers.{name}.bones_mm", source)
+            mcp = number_array(entry.get("mcp_mm"), (3,), f"fingers.{name}.mcp_mm", source)
+            bones = number_array(entry.get("bones_mm"), (3,), f"fingers.{name}.bones_mm", source)
             if np.any(bones <= 0):
                 raise InputError(source, f"key 'fingers.{name}.bones_mm' must be positive")
             dims[name] = ((mcp[0], mcp[1], mcp[2]), (bones[0], bones[1], bones[2]))
     earth = data.get("earth_field_world_uT")
-    world = _vector(earth, 3, "earth_field_world_uT", source) if earth is not None else None
+    world = number_array(earth, (3,), "earth_field_world_uT", source) if earth is not None else None
     return FitCalibration(float(gain), background, backgrounds, dims, world, {})

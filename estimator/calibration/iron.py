@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -12,6 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from estimator.errors import InputError
+from estimator.jsonfile import number_array, read_json_object
 
 FloatArray = NDArray[np.float64]
 
@@ -51,14 +51,7 @@ def save_iron(path: str | Path, cal: IronCalibration) -> None:
 def load_iron(path: str | Path, sensor_ids: list[str] | None = None) -> IronCalibration:
     """Read an iron calibration; with sensor_ids, every named sensor must be in it."""
     source = str(path)
-    try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise InputError(source, f"cannot read iron calibration ({exc.strerror})") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(source, f"not valid JSON (line {exc.lineno}: {exc.msg})") from None
-    if not isinstance(data, dict):
-        raise InputError(source, "an iron calibration must be a JSON object")
+    data = read_json_object(path, "iron calibration")
     sensors_raw = data.get("sensors")
     if not isinstance(sensors_raw, dict) or not sensors_raw:
         raise InputError(source, "key 'sensors' must be an object with one entry per sensor")
@@ -67,9 +60,9 @@ def load_iron(path: str | Path, sensor_ids: list[str] | None = None) -> IronCali
         key = f"sensors.{sid}"
         if not isinstance(entry, dict):
             raise InputError(source, f"key '{key}' must be an object")
-        offset = _matrix(entry.get("offset_uT"), (3,), f"{key}.offset_uT", source)
+        offset = number_array(entry.get("offset_uT"), (3,), f"{key}.offset_uT", source)
         soft = entry.get("soft_iron_inv", [[1, 0, 0], [0, 1, 0], [0, 0, 1]])
-        inv = _matrix(soft, (3, 3), f"{key}.soft_iron_inv", source)
+        inv = number_array(soft, (3, 3), f"{key}.soft_iron_inv", source)
         if abs(np.linalg.det(inv)) < 1e-6:
             raise InputError(source, f"key '{key}.soft_iron_inv' is singular")
         sensors[sid] = SensorIron(offset, inv)
@@ -82,19 +75,6 @@ def load_iron(path: str | Path, sensor_ids: list[str] | None = None) -> IronCali
     method = data.get("method", "unknown")
     extra = {k: v for k, v in data.items() if k not in ("method", "field_uT", "sensors")}
     return IronCalibration(str(method), float(field), sensors, extra)
-
-
-def _matrix(value: Any, shape: tuple[int, ...], key: str, source: str) -> FloatArray:
-    if value is None:
-        raise InputError(source, f"missing key '{key}'")
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        arr = None
-    if arr is None or arr.shape != shape or not all(math.isfinite(v) for v in arr.ravel()):
-        what = "three numbers" if shape == (3,) else "a 3×3 matrix of numbers"
-        raise InputError(source, f"key '{key}' must be {what}")
-    return arr
 
 
 def apply_iron(raw: FloatArray, valid: NDArray[np.bool_], sensor_ids: list[str],
