@@ -10,8 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from estimator.calibration.fit import apply_fit_to_rig, background_readings
-from estimator.calibration.gesture import FitCalibration
+from estimator.calibration.gesture import FitCalibration, apply_fit_to_rig, background_readings
 from estimator.calibration.iron import IronCalibration, apply_iron
 from estimator.io.recording import Recording
 from estimator.model import Geometry, compiled_model, geometry, predict_readings

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
@@ -13,8 +11,9 @@ from estimator.calibration.iron import IronCalibration
 from estimator.calibration.selfcal import Priors, self_calibrate
 from estimator.errors import InputError
 from estimator.io.recording import Recording
-from estimator.model import Geometry, compiled_model, geometry, predict_readings
-from estimator.rig import Finger, Rig
+from estimator.model import compiled_model, geometry, predict_readings
+from estimator.pipeline import measurements
+from estimator.rig import Rig
 from estimator.solver import EstimateOptions, estimate_sequence
 from estimator.solver.noise import estimate_noise
 
@@ -26,8 +25,6 @@ MAX_FRAMES = 250  # gesture frames used by the bundle adjustment
 def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
                   priors: Priors | None = None) -> FitCalibration:
     """Fit calibration of the rig's magnet-wearing fingers from a fitting gesture."""
-    from estimator.pipeline import measurements  # the pipeline imports this module's users
-
     geom = geometry(rig)
     meas = measurements(rig, rec, geom, iron)
     n = rec.n_frames
@@ -78,30 +75,3 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
                                     for s, e in segments.bends]}}
     return FitCalibration(cal.correction.gain, cal.correction.background_h, sensor_bg,
                           fingers, world, extra)
-
-
-def apply_fit_to_rig(rig: Rig, fit: FitCalibration) -> Rig:
-    """The rig with the fitted hand dimensions and the gain folded into the remanence."""
-    fingers = dict(rig.fingers)
-    for name, (mcp, bones) in fit.fingers.items():
-        if name in fingers:
-            fingers[name] = Finger(name, (mcp[0] / 1e3, mcp[1] / 1e3, mcp[2] / 1e3),
-                                   (bones[0] / 1e3, bones[1] / 1e3, bones[2] / 1e3))
-    magnet = replace(rig.magnet, remanence=rig.magnet.remanence * fit.gain)
-    return replace(rig, fingers=fingers, magnet=magnet)
-
-
-def background_readings(geom: Geometry, rec: Recording, fit: FitCalibration,
-                        use_imu: bool = True) -> FloatArray:
-    """Background (F, N, 3) µT in sensor axes: the world field turned into the hand frame by
-    the IMU where the recording and the fit have quaternions, else the static background."""
-    static = np.array([fit.sensor_background_ut[sid] for sid in geom.sensor_ids])
-    if not use_imu or rec.quaternions is None or fit.earth_field_world_ut is None:
-        return np.broadcast_to(static, (rec.n_frames, *static.shape)).copy()
-    q = rec.quaternions
-    good = np.all(np.isfinite(q), axis=1)
-    field_h = np.tile(fit.background_h_ut, (rec.n_frames, 1))
-    # B_H = R(q)ᵀ B_W: the inverse rotation of the world field
-    field_h[good] = Rotation.from_quat(q[good][:, [1, 2, 3, 0]]).inv().apply(fit.earth_field_world_ut)
-    out: FloatArray = np.einsum("nji,fj->fni", geom.sensor_rotations, field_h)
-    return out

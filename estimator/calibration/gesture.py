@@ -1,4 +1,5 @@
-"""The fitting gesture (MCP-90°): segmentation, checks, and the fit file it produces.
+"""The fitting gesture (MCP-90°): segmentation, checks, the fit file it produces, and how
+estimate applies that fit.
 
 The gesture: hand still, fingers straight for about 2 s, then the magnet-wearing fingers bend
 at the knuckles to about 90° (PIP and DIP straight) and back, twice. From it come the static
@@ -18,15 +19,19 @@ fit.json keys (version 1):
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
 
 from estimator.errors import InputError
+from estimator.io.recording import Recording
 from estimator.jsonfile import number_array, read_json_object
+from estimator.model import Geometry
+from estimator.rig import Finger, Rig
 
 FloatArray = NDArray[np.float64]
 
@@ -147,3 +152,30 @@ def load_fit(path: str | Path, sensor_ids: list[str], fingers: list[str]) -> Fit
     earth = data.get("earth_field_world_uT")
     world = number_array(earth, (3,), "earth_field_world_uT", source) if earth is not None else None
     return FitCalibration(float(gain), background, backgrounds, dims, world, {})
+
+
+def apply_fit_to_rig(rig: Rig, fit: FitCalibration) -> Rig:
+    """The rig with the fitted hand dimensions and the gain folded into the remanence."""
+    fingers = dict(rig.fingers)
+    for name, (mcp, bones) in fit.fingers.items():
+        if name in fingers:
+            fingers[name] = Finger(name, (mcp[0] / 1e3, mcp[1] / 1e3, mcp[2] / 1e3),
+                                   (bones[0] / 1e3, bones[1] / 1e3, bones[2] / 1e3))
+    magnet = replace(rig.magnet, remanence=rig.magnet.remanence * fit.gain)
+    return replace(rig, fingers=fingers, magnet=magnet)
+
+
+def background_readings(geom: Geometry, rec: Recording, fit: FitCalibration,
+                        use_imu: bool = True) -> FloatArray:
+    """Background (F, N, 3) µT in sensor axes: the world field turned into the hand frame by
+    the IMU where the recording and the fit have quaternions, else the static background."""
+    static = np.array([fit.sensor_background_ut[sid] for sid in geom.sensor_ids])
+    if not use_imu or rec.quaternions is None or fit.earth_field_world_ut is None:
+        return np.broadcast_to(static, (rec.n_frames, *static.shape)).copy()
+    q = rec.quaternions
+    good = np.all(np.isfinite(q), axis=1)
+    field_h = np.tile(fit.background_h_ut, (rec.n_frames, 1))
+    # B_H = R(q)ᵀ B_W: the inverse rotation of the world field
+    field_h[good] = Rotation.from_quat(q[good][:, [1, 2, 3, 0]]).inv().apply(fit.earth_field_world_ut)
+    out: FloatArray = np.einsum("nji,fj->fni", geom.sensor_rotations, field_h)
+    return out

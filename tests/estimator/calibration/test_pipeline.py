@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
-from estimator.calibration.fit import background_readings
-from estimator.calibration.gesture import FitCalibration, segment_gesture
+from estimator.calibration.gesture import FitCalibration, background_readings, segment_gesture
 from estimator.errors import InputError
 from estimator.io import read_poses
 from estimator.model import geometry
@@ -50,7 +50,6 @@ def test_imu_rotation_cancels_the_earth_field_under_large_rotations(example_rig:
     world = sim.earth_field_world_ut
     q0 = rec.quaternions
     assert q0 is not None
-    from scipy.spatial.transform import Rotation
     still_h = Rotation.from_quat(q0[0, [1, 2, 3, 0]]).inv().apply(world)
     fit = FitCalibration(1.0, still_h, {s: still_h for s in geom.sensor_ids}, {}, world, {})
     background = background_readings(geom, rec, fit)
