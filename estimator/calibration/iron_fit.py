@@ -121,8 +121,8 @@ def fit_iron(raw: FloatArray, usable: NDArray[np.bool_], sensor_ids: list[str],
     if method not in _FITS:
         raise InputError(source, f"unknown iron method '{method}' ({', '.join(IRON_METHODS)})")
     offsets, matrices, radii, spreads, covers = [], [], [], {}, {}
-    for n, sid in enumerate(sensor_ids):
-        b = raw[:, n][np.all(usable[:, n], axis=1)]
+    complete = [raw[:, n][np.all(usable[:, n], axis=1)] for n in range(len(sensor_ids))]
+    for sid, b in zip(sensor_ids, complete, strict=True):
         if b.shape[0] < 20:
             raise InputError(source, f"sensor '{sid}': only {b.shape[0]} complete readings, "
                              "at least 20 are needed")
@@ -145,8 +145,7 @@ def fit_iron(raw: FloatArray, usable: NDArray[np.bool_], sensor_ids: list[str],
     for n, sid in enumerate(sensor_ids):
         matrix = matrices[n] * (common / radii[n])
         sensors[sid] = SensorIron(offsets[n], matrix)
-        b = raw[:, n][np.all(usable[:, n], axis=1)]
-        magnitude = np.linalg.norm((b - offsets[n]) @ matrix.T, axis=1)
+        magnitude = np.linalg.norm((complete[n] - offsets[n]) @ matrix.T, axis=1)
         spreads[sid] = float(np.std(magnitude) / np.mean(magnitude))
     report = IronFitReport(covers, spreads)
     extra = {"coverage": {k: round(v, 4) for k, v in covers.items()},
