@@ -117,13 +117,22 @@ def _objective(model: _core.Model, states: FloatArray, y: FloatArray, mask: Mask
     return data, data + float(np.sum(d2)) / roughness_var
 
 
+def _objective_on(model: _core.Model, states: FloatArray, y: FloatArray, mask: Mask,
+                  span: tuple[int, int], joint: int, noise_ut: float,
+                  roughness_var: float) -> tuple[float, float]:
+    """_objective of states (F, 3K) over frames span = [lo, hi), joint given as a frame index."""
+    lo, hi = span
+    return _objective(model, states[lo:hi], y[lo:hi], mask[lo:hi], noise_ut, roughness_var,
+                      joint - lo)
+
+
 def _better(model: _core.Model, tracker: _core.Tracker, x: FloatArray, m: int,
-            span: tuple[int, int], t: FloatArray, y: FloatArray, mask: Mask, states: FloatArray,
-            init_cov: FloatArray, roughness_var: float, settings: RepairSettings
+            span: tuple[int, int], current: tuple[float, float], t: FloatArray, y: FloatArray,
+            mask: Mask, init_cov: FloatArray, roughness_var: float, settings: RepairSettings
             ) -> tuple[FloatArray, float] | None:
     """The candidate x at frame m tracked over span [lo, hi) — forward from m and backward
-    from m, each smoothed — with its objective, when it beats the current states there: a
-    better fit to the data by a clear margin, and more probable as a whole."""
+    from m, each smoothed — with its objective, when it beats the current states' objective
+    there (`current`): a better fit to the data by a clear margin, and more probable as a whole."""
     lo, hi = span
     noise = tracker.noise_ut
     forward = _track_from(tracker, x, y[m:hi], mask[m:hi], t[m:hi], init_cov)
@@ -132,7 +141,6 @@ def _better(model: _core.Model, tracker: _core.Tracker, x: FloatArray, m: int,
                            np.ascontiguousarray(-t[rev]), init_cov)
     track = np.concatenate([backward[:0:-1], forward])
     data, total = _objective(model, track, y[lo:hi], mask[lo:hi], noise, roughness_var, m - lo)
-    current = _objective(model, states[lo:hi], y[lo:hi], mask[lo:hi], noise, roughness_var, m - lo)
     if current[0] - data > settings.min_gain * (hi - lo) and total < current[1]:
         return track, total
     return None
@@ -173,12 +181,14 @@ def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatAr
                                 tracker.max_iter, settings.candidates)
             # a cheap screen over a short window around m, then the whole padded segment
             near = (max(lo, m - 2 * window), min(hi, m + 2 * window))
+            near_now = _objective_on(model, states, y, mask, near, m, noise, roughness_var)
+            whole = _objective_on(model, states, y, mask, (lo, hi), m, noise, roughness_var)
             cands = [x for x in cands
-                     if _better(model, tracker, x, m, near, t, y, mask, states, init_cov,
+                     if _better(model, tracker, x, m, near, near_now, t, y, mask, init_cov,
                                 roughness_var, settings) is not None]
             best, best_cost = None, np.inf
             for x in cands:
-                found = _better(model, tracker, x, m, (lo, hi), t, y, mask, states, init_cov,
+                found = _better(model, tracker, x, m, (lo, hi), whole, t, y, mask, init_cov,
                                 roughness_var, settings)
                 if found is not None and found[1] < best_cost:
                     best, best_cost = found
