@@ -12,11 +12,12 @@ deviations say which corrections the gesture identified.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
-from scipy.sparse import lil_matrix
+from scipy.sparse import csr_matrix, lil_matrix
 
 from estimator.model import FieldModel, Geometry, field_at_sensors
 
@@ -132,13 +133,12 @@ def self_calibrate(geom: Geometry, readings: FloatArray, usable: NDArray[np.bool
     return SelfCalibration(corr, states, residual, parameters, int(fit.status), str(fit.message))
 
 
-def _posterior(jac: object, n_glob: int, k: int, geom: Geometry, x: FloatArray,
+def _posterior(jac: Any, n_glob: int, k: int, geom: Geometry, x: FloatArray,
                priors: Priors) -> dict[str, tuple[float, float, float]]:
-    """Marginal posterior sd of the global parameters (Gauss–Newton, Schur complement of the
-    per-frame states)."""
-    j = jac.tocsc() if hasattr(jac, "tocsc") else np.asarray(jac)
-    info = (j.T @ j)
-    info = info.toarray() if hasattr(info, "toarray") else np.asarray(info)
+    """Marginal posterior sd of the global parameters (Gauss–Newton covariance; its block of
+    the globals is their marginal, the per-frame states integrated out)."""
+    j = csr_matrix(jac)  # sparse, as least_squares returns it with jac_sparsity
+    info = (j.T @ j).toarray()
     try:
         cov = np.linalg.pinv(info)[:n_glob, :n_glob]
     except np.linalg.LinAlgError:
