@@ -225,6 +225,7 @@ cdef class Model:
     cdef public long n_jacobians, n_evaluations, n_solves  # work counters, for benchmarks
     cdef double mcp[MAXK][3]
     cdef double bones[MAXK][3]
+    cdef double moff[MAXK][3]
     cdef double spos[MAXN][3]
     cdef double srot[MAXN][9]
     cdef double radius, half_length, scale, polarity
@@ -234,7 +235,7 @@ cdef class Model:
     def __init__(self, double[:, ::1] mcp, double[:, ::1] bones, double[:, ::1] sensor_positions,
                  double[:, :, ::1] sensor_rotations, double length, double diameter,
                  double remanence, int polarity, bint dipole, double[:, ::1] lower,
-                 double[:, ::1] upper):
+                 double[:, ::1] upper, double[:, ::1] magnet_offset):
         cdef int k, n, i, j
         self.n_fingers = mcp.shape[0]
         self.n_sensors = sensor_positions.shape[0]
@@ -253,6 +254,7 @@ cdef class Model:
             for j in range(3):
                 self.mcp[k][j] = mcp[k, j]
                 self.bones[k][j] = bones[k, j]
+                self.moff[k][j] = magnet_offset[k, j]
                 self.lo[3 * k + j] = lower[k, j]
                 self.hi[3 * k + j] = upper[k, j]
         for n in range(self.n_sensors):
@@ -270,7 +272,7 @@ cdef class Model:
         cdef double s[3]
         cdef double fac[3]
         cdef double cp = cos(x[2]), sp = sin(x[2])
-        cdef double l, dth0, dth1, dph0, dph1, dph2
+        cdef double l, oa, ol, od
         cdef int i, j
         th[0] = x[0]
         th[1] = x[0] + x[1]
@@ -299,6 +301,23 @@ cdef class Model:
                 dT[7] += l * fac[i] * (-c[i])
                 dT[2] += l * (-sp * c[i])
                 dT[5] += l * (cp * c[i])
+        # mounting offset in the distal frame: along d3, lateral (−sφ, cφ, 0),
+        # dorsal n3 = (cφ sΘ3, sφ sΘ3, cΘ3); ∂d3/∂Θ = −n3, ∂n3/∂Θ = d3
+        oa = self.moff[k][0]
+        ol = self.moff[k][1]
+        od = self.moff[k][2]
+        T[0] += oa * cp * c[2] - ol * sp + od * cp * s[2]
+        T[1] += oa * sp * c[2] + ol * cp + od * sp * s[2]
+        T[2] += -oa * s[2] + od * c[2]
+        if dT != NULL:
+            for i in range(3):
+                # ∂/∂Θ3 of the offset = od d3 − oa n3
+                l = (od * (cp * c[2] if i == 0 else (sp * c[2] if i == 1 else -s[2]))
+                     - oa * (cp * s[2] if i == 0 else (sp * s[2] if i == 1 else c[2])))
+                dT[3 * i] += l
+                dT[3 * i + 1] += fac[2] * l
+            dT[2] += -oa * sp * c[2] - ol * cp - od * sp * s[2]
+            dT[5] += oa * cp * c[2] - ol * sp + od * cp * s[2]
         u[0] = self.polarity * cp * c[2]
         u[1] = self.polarity * sp * c[2]
         u[2] = -self.polarity * s[2]

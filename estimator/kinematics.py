@@ -57,11 +57,34 @@ def finger_chain(states: ArrayLike, mcp: ArrayLike, bones: ArrayLike) -> FingerC
     return FingerChain(p_full, pip, dip, tip, d3)
 
 
-def magnet_pose(states: ArrayLike, mcp: ArrayLike, bones: ArrayLike,
-                polarity: int = 1) -> tuple[FloatArray, FloatArray]:
-    """Magnet centre (m) and unit magnetisation axis (polarity · d3), both (..., 3)."""
+def distal_frame(states: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The distal bone's axes (d3, lateral, dorsal), each (..., 3): R_z(φ) R_y(Θ3) applied to
+    e_x, e_y, e_z. A magnet's mounting offset is given in this frame."""
+    x = np.asarray(states, dtype=float)
+    theta = x[..., 0] + (1.0 + DIP_COUPLING) * x[..., 1]
+    phi = x[..., 2]
+    along = bone_direction(theta, phi)
+    zero = np.zeros_like(phi)
+    lateral = np.stack(np.broadcast_arrays(-np.sin(phi), np.cos(phi), zero), axis=-1)
+    st = np.sin(theta)
+    dorsal = np.stack(np.broadcast_arrays(np.cos(phi) * st, np.sin(phi) * st, np.cos(theta)),
+                      axis=-1)
+    return along, lateral, dorsal
+
+
+def magnet_pose(states: ArrayLike, mcp: ArrayLike, bones: ArrayLike, polarity: int = 1,
+                offset: ArrayLike | None = None) -> tuple[FloatArray, FloatArray]:
+    """Magnet centre (m) and unit magnetisation axis (polarity · d3), both (..., 3).
+
+    offset (..., 3) m: where the magnet's centre sits relative to the fingertip point T, in the
+    distal bone's frame (along the bone, lateral, dorsal); a ring puts it a few mm off axis."""
     chain = finger_chain(states, mcp, bones)
-    return chain.tip, polarity * chain.tip_direction
+    centre = chain.tip
+    if offset is not None:
+        o = np.asarray(offset, dtype=float)
+        along, lateral, dorsal = distal_frame(states)
+        centre = centre + o[..., 0:1] * along + o[..., 1:2] * lateral + o[..., 2:3] * dorsal
+    return centre, polarity * chain.tip_direction
 
 
 def full_angles(states: ArrayLike) -> FloatArray:

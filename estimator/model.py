@@ -31,7 +31,8 @@ class Geometry:
     """Arrays of the fingers being estimated and the sensors being used (SI units).
 
     mcp, bones: (K, 3) m; sensor_positions: (N, 3) m; sensor_rotations: (N, 3, 3), columns are
-    the sensor axes in the hand frame; lower, upper: (K, 3) rad bounds.
+    the sensor axes in the hand frame; lower, upper: (K, 3) rad bounds; magnet_offset: (K, 3) m,
+    the magnet centre relative to the fingertip point in the distal bone's frame.
     """
 
     fingers: tuple[str, ...]
@@ -46,6 +47,7 @@ class Geometry:
     polarity: int
     lower: FloatArray
     upper: FloatArray
+    magnet_offset: FloatArray
 
     @property
     def n_fingers(self) -> int:
@@ -95,6 +97,7 @@ def geometry(rig: Rig, fingers: list[str] | None = None,
         polarity=rig.magnet.polarity,
         lower=np.tile(LOWER_BOUNDS, (k, 1)),
         upper=np.tile(UPPER_BOUNDS, (k, 1)),
+        magnet_offset=np.array([rig.fingers[f].magnet_offset for f in order], dtype=float),
     )
 
 
@@ -103,7 +106,8 @@ def field_at_sensors(geom: Geometry, states: ArrayLike, model: FieldModel = "cyl
     """Magnet field (µT) in the hand frame at every sensor: states (..., K, 3) rad →
     (..., N, 3), or (..., K, N, 3) with per_magnet."""
     x = np.asarray(states, dtype=float)
-    centre, axis = magnet_pose(x, geom.mcp, geom.bones, geom.polarity)  # (..., K, 3)
+    centre, axis = magnet_pose(x, geom.mcp, geom.bones, geom.polarity,
+                               geom.magnet_offset)  # (..., K, 3)
     obs = geom.sensor_positions[None, :, :]  # (1, N, 3)
     c = centre[..., :, None, :]
     u = axis[..., :, None, :]
@@ -139,4 +143,5 @@ def compiled_model(geom: Geometry, model: FieldModel = "cylinder") -> _core.Mode
         np.ascontiguousarray(geom.sensor_rotations),
         geom.length, geom.diameter, geom.remanence, geom.polarity, model == "dipole",
         np.ascontiguousarray(geom.lower), np.ascontiguousarray(geom.upper),
+        np.ascontiguousarray(geom.magnet_offset),
     )

@@ -23,11 +23,14 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class Finger:
-    """One finger: MCP joint centre (m, hand frame) and bone lengths l1, l2, l3 (m)."""
+    """One finger: MCP joint centre (m, hand frame), bone lengths l1, l2, l3 (m), and the
+    magnet's mounting offset (m) from the fingertip point in the distal bone's frame (along,
+    lateral, dorsal; kinematics.distal_frame)."""
 
     name: str
     mcp: tuple[float, float, float]
     bones: tuple[float, float, float]
+    magnet_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -82,10 +85,12 @@ class Rig:
         """The rig file's JSON structure, in mm."""
         out: dict[str, Any] = dict(self.extra)
         out["hand"] = self.hand
-        out["fingers"] = {
-            f.name: {"mcp_mm": [_mm(v) for v in f.mcp], "bones_mm": [_mm(v) for v in f.bones]}
-            for f in self.fingers.values()
-        }
+        out["fingers"] = {}
+        for f in self.fingers.values():
+            entry = {"mcp_mm": [_mm(v) for v in f.mcp], "bones_mm": [_mm(v) for v in f.bones]}
+            if any(f.magnet_offset):
+                entry["magnet_offset_mm"] = [_mm(v) for v in f.magnet_offset]
+            out["fingers"][f.name] = entry
         sensors = []
         for s in self.sensors:
             entry: dict[str, Any] = {"id": s.id, "position_mm": [_mm(v) for v in s.position]}
@@ -142,7 +147,12 @@ def rig_from_dict(data: Any, source: str = "rig") -> Rig:
         bones = _vector(entry.get("bones_mm"), f"{key}.bones_mm", source)
         if min(bones) <= 0:
             raise InputError(source, f"key '{key}.bones_mm' must hold positive lengths")
-        fingers[name] = Finger(name, _si(mcp), _si(bones))
+        offset = (0.0, 0.0, 0.0)
+        if "magnet_offset_mm" in entry:
+            offset = _vector(entry["magnet_offset_mm"], f"{key}.magnet_offset_mm", source)
+            if max(abs(v) for v in offset) > 30.0:
+                raise InputError(source, f"key '{key}.magnet_offset_mm' must be within ±30 mm")
+        fingers[name] = Finger(name, _si(mcp), _si(bones), _si(offset))
     fingers = {n: fingers[n] for n in FINGERS if n in fingers}
 
     sensors_raw = _require(data, "sensors", list, source)

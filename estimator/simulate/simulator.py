@@ -7,6 +7,7 @@ measured rig (with errors) is produced beside it for the estimator to use.
 
 from __future__ import annotations
 
+import zlib
 from dataclasses import dataclass, replace
 from typing import Literal
 
@@ -16,11 +17,10 @@ from scipy.spatial.transform import Rotation
 
 from estimator.calibration.iron import IronCalibration, SensorIron
 from estimator.errors import InputError
-from estimator.fields import cylinder_field, dipole_field
-from estimator.fields.dipole import cylinder_moment
 from estimator.io.poses import Poses
 from estimator.io.recording import Recording
-from estimator.kinematics import finger_chain, full_angles
+from estimator.kinematics import full_angles
+from estimator.model import field_at_sensors, geometry
 from estimator.rig import FINGERS, Finger, Rig
 from estimator.simulate.motions import Motion, figure8_orientation, turning_orientation
 
@@ -73,6 +73,18 @@ class SimulationOptions:
         return self
 
 
+@dataclass(frozen=True)
+class Glove:
+    """The glove's fixed imperfections, drawn from the seed alone, so that the figure-eight,
+    gesture and test recordings of one seed share them: the true rig (magnet offsets and
+    remanence included), the rig as measured by a caliper, the true iron, the world field."""
+
+    true_rig: Rig
+    measured_rig: Rig
+    iron: IronCalibration
+    earth_field_world_ut: FloatArray
+
+
 @dataclass
 class Simulation:
     """The recording, the true poses, the true and the measured rig, and the true iron."""
@@ -85,39 +97,59 @@ class Simulation:
     earth_field_world_ut: FloatArray
 
 
+def draw_glove(rig: Rig, options: SimulationOptions) -> Glove:
+    """The imperfections of the glove with `rig` as the true hand (see SimulationOptions)."""
+    opts = options.validate()
+    rng = np.random.default_rng(opts.seed)
+    direction = np.array([0.4, 0.1, -0.9]) + 0.2 * rng.normal(size=3)
+    earth_w = opts.earth_field_ut * direction / np.linalg.norm(direction)
+    iron: dict[str, SensorIron] = {}
+    for sensor in rig.sensors:
+        offset = rng.uniform(-opts.hard_iron_ut, opts.hard_iron_ut, 3)
+        a = rng.uniform(-opts.soft_iron, opts.soft_iron, (3, 3))
+        w = np.eye(3) + 0.5 * (a + a.T) * np.array([[1, .3, .3], [.3, 1, .3], [.3, .3, 1]])
+        iron[sensor.id] = SensorIron(offset, np.asarray(np.linalg.inv(w), dtype=float))
+    fingers = {}
+    for name, finger in rig.fingers.items():
+        # a fixed offset across the distal bone, in a random direction
+        angle = rng.uniform(0, 2 * np.pi)
+        extra = opts.magnet_offset_mm / 1000.0 * np.array([0.0, np.cos(angle), np.sin(angle)])
+        offset = np.asarray(finger.magnet_offset) + extra
+        fingers[name] = replace(finger, magnet_offset=(offset[0], offset[1], offset[2]))
+    magnet = replace(rig.magnet, remanence=rig.magnet.remanence * opts.remanence_scale)
+    true_rig = replace(rig, fingers=fingers, magnet=magnet)
+    return Glove(true_rig, _measured(rig, opts, rng), IronCalibration(
+        "truth", float(np.linalg.norm(earth_w)), iron, {}), earth_w)
+
+
 def simulate(rig: Rig, motion: Motion, options: SimulationOptions) -> Simulation:
     """Simulate a recording of `motion` with the rig as the true hand."""
     opts = options.validate()
-    rng = np.random.default_rng(opts.seed)
+    glove = draw_glove(rig, opts)
+    # the noise differs between motions of one seed; the glove does not
+    rng = np.random.default_rng([opts.seed, zlib.crc32(motion.states.tobytes()), motion.t.size])
     n_frames = motion.t.size
     worn = [f for f in FINGERS if f in rig.magnets_on] if motion.magnets else []
     field_h = np.zeros((n_frames, len(rig.sensors), 3))
     if worn:
-        field_h += _magnet_fields(rig, motion, worn, opts, rng)
+        geom = geometry(glove.true_rig, worn)
+        idx = [FINGERS.index(f) for f in worn]
+        field_h += field_at_sensors(geom, motion.states[:, idx], opts.model)
 
     rotation = _orientation(motion.t, opts)
     quats = None
-    earth_w = np.zeros(3)
-    if opts.earth_field_ut > 0:
-        direction = np.array([0.4, 0.1, -0.9]) + 0.2 * rng.normal(size=3)
-        earth_w = opts.earth_field_ut * direction / np.linalg.norm(direction)
-        field_h += rotation.inv().apply(earth_w)[:, None, :]
+    earth_w = glove.earth_field_world_ut
+    field_h += rotation.inv().apply(earth_w)[:, None, :]
     if opts.imu:
         xyzw = rotation.as_quat()
         quats = np.column_stack([xyzw[:, 3], xyzw[:, :3]])
         quats *= np.where(quats[:, :1] < 0, -1.0, 1.0)
 
     raw = np.empty_like(field_h)
-    iron_sensors: dict[str, SensorIron] = {}
     for n, sensor in enumerate(rig.sensors):
-        offset = rng.uniform(-opts.hard_iron_ut, opts.hard_iron_ut, 3)
-        w = np.eye(3)
-        if opts.soft_iron > 0:
-            a = rng.uniform(-opts.soft_iron, opts.soft_iron, (3, 3))
-            w = np.eye(3) + 0.5 * (a + a.T) * np.array([[1, .3, .3], [.3, 1, .3], [.3, .3, 1]])
+        iron = glove.iron.sensors[sensor.id]
         local = field_h[:, n] @ sensor.rotation_matrix  # R_nᵀ B, row-wise
-        raw[:, n] = local @ w.T + offset
-        iron_sensors[sensor.id] = SensorIron(offset, np.asarray(np.linalg.inv(w), dtype=float))
+        raw[:, n] = local @ np.linalg.inv(iron.soft_iron_inv).T + iron.offset_ut
     if opts.noise_ut > 0:
         raw += rng.normal(0.0, opts.noise_ut, raw.shape)
     if opts.quantisation_ut > 0:
@@ -132,39 +164,7 @@ def simulate(rig: Rig, motion: Motion, options: SimulationOptions) -> Simulation
     fingers = list(rig.magnets_on) or list(FINGERS)
     idx = [FINGERS.index(f) for f in fingers]
     truth = Poses(motion.t.copy(), fingers, np.degrees(full_angles(motion.states[:, idx])))
-    iron = IronCalibration("truth", float(np.linalg.norm(earth_w)), iron_sensors, {})
-    return Simulation(recording, truth, rig, _measured(rig, opts, rng), iron, earth_w)
-
-
-def _magnet_fields(rig: Rig, motion: Motion, worn: list[str], opts: SimulationOptions,
-                   rng: np.random.Generator) -> FloatArray:
-    """Field (µT, hand frame) of the worn magnets at every sensor, (F, N, 3)."""
-    positions = np.array([s.position for s in rig.sensors])
-    total = np.zeros((motion.t.size, len(rig.sensors), 3))
-    for name in worn:
-        finger = rig.fingers[name]
-        states = motion.states[:, FINGERS.index(name)]
-        chain = finger_chain(states, finger.mcp, finger.bones)
-        axis = rig.magnet.polarity * chain.tip_direction
-        centre = chain.tip
-        if opts.magnet_offset_mm > 0:
-            # a fixed offset across the distal bone, in the bone's own frame
-            angle = rng.uniform(0, 2 * np.pi)
-            side = np.cross(chain.tip_direction, [0.0, 0.0, 1.0])
-            side /= np.maximum(np.linalg.norm(side, axis=-1, keepdims=True), 1e-12)
-            up = np.cross(side, chain.tip_direction)
-            centre = centre + opts.magnet_offset_mm / 1000.0 * (
-                np.cos(angle) * side + np.sin(angle) * up)
-        br = rig.magnet.remanence * opts.remanence_scale
-        obs = positions[None, :, :]
-        if opts.model == "cylinder":
-            b = cylinder_field(obs, centre[:, None], axis[:, None], rig.magnet.length,
-                               rig.magnet.diameter, br)
-        else:
-            m = cylinder_moment(rig.magnet.length, rig.magnet.diameter, br) * axis[:, None]
-            b = dipole_field(obs, centre[:, None], m)
-        total += b * 1e6
-    return total
+    return Simulation(recording, truth, glove.true_rig, glove.measured_rig, glove.iron, earth_w)
 
 
 def _orientation(t: FloatArray, opts: SimulationOptions) -> Rotation:
@@ -189,4 +189,4 @@ def _measured(rig: Rig, opts: SimulationOptions, rng: np.random.Generator) -> Ri
     return replace(rig, fingers=fingers, sensors=sensors)
 
 
-__all__ = ["Simulation", "SimulationOptions", "simulate"]
+__all__ = ["Glove", "Simulation", "SimulationOptions", "draw_glove", "simulate"]

@@ -14,9 +14,18 @@ from estimator.model import compiled_model, geometry, predict_readings
 from estimator.rig import Rig, load_rig
 
 
+def with_magnet_offsets(rig: Rig) -> Rig:
+    """The rig with a different mounting offset (along, lateral, dorsal) on every finger."""
+    rng = np.random.default_rng(7)
+    fingers = {name: replace(f, magnet_offset=tuple(rng.uniform(-0.004, 0.004, 3)))
+               for name, f in rig.fingers.items()}
+    return replace(rig, fingers=fingers)
+
+
+@pytest.mark.parametrize("offsets", [False, True])
 @pytest.mark.parametrize("model", ["cylinder", "dipole"])
-def test_compiled_readings_match_numpy(example_rig: Rig, model: str) -> None:
-    geom = geometry(example_rig)
+def test_compiled_readings_match_numpy(example_rig: Rig, model: str, offsets: bool) -> None:
+    geom = geometry(with_magnet_offsets(example_rig) if offsets else example_rig)
     rng = np.random.default_rng(0)
     states = rng.uniform(geom.lower, geom.upper, size=(200, 4, 3))
     ref = predict_readings(geom, states, model).reshape(200, -1)  # type: ignore[arg-type]
@@ -24,9 +33,11 @@ def test_compiled_readings_match_numpy(example_rig: Rig, model: str) -> None:
     np.testing.assert_allclose(fast, ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
 
 
+@pytest.mark.parametrize("offsets", [False, True])
 @pytest.mark.parametrize("model", ["cylinder", "dipole"])
-def test_jacobian_matches_finite_differences_of_reference(example_rig: Rig, model: str) -> None:
-    geom = geometry(example_rig)
+def test_jacobian_matches_finite_differences_of_reference(example_rig: Rig, model: str,
+                                                          offsets: bool) -> None:
+    geom = geometry(with_magnet_offsets(example_rig) if offsets else example_rig)
     cm = compiled_model(geom, model)  # type: ignore[arg-type]
     rng = np.random.default_rng(4)
     for _ in range(5):
