@@ -222,6 +222,9 @@ cdef class Model:
     Thin compiled wrapper; construct it through estimator.model.build_model, which validates.
     """
     cdef public int n_fingers, n_sensors, dipole
+    cdef public int n_out  # rows of the model's output: 3N, or fewer when projected
+    cdef bint projected
+    cdef double proj[MAXM * MAXM]  # n_out × 3N, row-major, when projected
     cdef public long n_jacobians, n_evaluations, n_solves  # work counters, for benchmarks
     cdef double mcp[MAXK][3]
     cdef double bones[MAXK][3]
@@ -239,6 +242,8 @@ cdef class Model:
         cdef int k, n, i, j
         self.n_fingers = mcp.shape[0]
         self.n_sensors = sensor_positions.shape[0]
+        self.n_out = 3 * self.n_sensors
+        self.projected = False
         if not 1 <= self.n_fingers <= MAXK or not 1 <= self.n_sensors <= MAXN:
             raise ValueError(f"1..{MAXK} fingers and 1..{MAXN} sensors are supported")
         self.dipole = dipole
@@ -355,20 +360,58 @@ cdef class Model:
                 else:
                     out[3 * n + i] = R[i] * B[0] + R[3 + i] * B[1] + R[6 + i] * B[2]
 
+    def set_projection(self, double[:, ::1] q):
+        """Output q · readings instead of the readings: q (M, 3N) with orthonormal rows, e.g.
+        the complement of a uniform field, whose unknown three components it removes."""
+        cdef int m = 3 * self.n_sensors, r, c
+        if q.shape[1] != m or not 1 <= q.shape[0] <= m:
+            raise ValueError(f"the projection must be (M ≤ {m}, {m})")
+        self.n_out = q.shape[0]
+        self.projected = True
+        for r in range(self.n_out):
+            for c in range(m):
+                self.proj[r * m + c] = q[r, c]
+
+    cdef void project(self, const double* raw, double* out, int cols) noexcept nogil:
+        """out (n_out × cols) = proj · raw (3N × cols), both row-major."""
+        cdef int m = 3 * self.n_sensors, r, c, j
+        cdef double acc
+        for r in range(self.n_out):
+            for j in range(cols):
+                acc = 0.0
+                for c in range(m):
+                    acc += self.proj[r * m + c] * raw[c * cols + j]
+                out[r * cols + j] = acc
+
     cdef void readings(self, const double* x, double* out) noexcept nogil:
         cdef int k
-        memset(out, 0, 3 * self.n_sensors * sizeof(double))
+        cdef double raw[MAXM]
+        cdef double* dst = out
+        if self.projected:
+            dst = &raw[0]
+        memset(dst, 0, 3 * self.n_sensors * sizeof(double))
         for k in range(self.n_fingers):
-            self.finger_readings(k, x + 3 * k, out, True)
+            self.finger_readings(k, x + 3 * k, dst, True)
+        if self.projected:
+            self.project(raw, out, 1)
 
     cdef void jacobian_into(self, const double* x, double* J) noexcept nogil:
+        """J (n_out × 3K, row-major) = ∂ output / ∂ states."""
+        cdef double raw[MAXM * MAXP]
+        self.n_jacobians += 1
+        if not self.projected:
+            self.raw_jacobian(x, J)
+            return
+        self.raw_jacobian(x, raw)
+        self.project(raw, J, 3 * self.n_fingers)
+
+    cdef void raw_jacobian(self, const double* x, double* J) noexcept nogil:
         """J (3N × 3K, row-major) = ∂ readings / ∂ states."""
         cdef int p = 3 * self.n_fingers, m = 3 * self.n_sensors
         cdef int k, j, row
         cdef double xp[3]
         cdef double plus[MAXM]
         cdef double minus[MAXM]
-        self.n_jacobians += 1
         if self.dipole:
             self.dipole_jacobian(x, J)
             return
@@ -430,9 +473,9 @@ cdef class Model:
     # -------------------------------------------------------------- Python entry points
 
     def predict(self, double[:, ::1] states):
-        """Readings (F, 3N) µT for states (F, 3K) rad."""
+        """Output (F, n_out) µT for states (F, 3K) rad: the readings, or their projection."""
         cdef Py_ssize_t f, nf = states.shape[0]
-        cdef cnp.ndarray[double, ndim=2] out = np.empty((nf, 3 * self.n_sensors))
+        cdef cnp.ndarray[double, ndim=2] out = np.empty((nf, self.n_out))
         cdef double[:, ::1] ov = out
         with nogil:
             for f in range(nf):
@@ -440,8 +483,8 @@ cdef class Model:
         return out
 
     def jacobian(self, double[::1] state):
-        """∂ readings / ∂ state, (3N, 3K), for one state (3K,) rad."""
-        cdef cnp.ndarray[double, ndim=2] J = np.empty((3 * self.n_sensors, 3 * self.n_fingers))
+        """∂ output / ∂ state, (n_out, 3K), for one state (3K,) rad."""
+        cdef cnp.ndarray[double, ndim=2] J = np.empty((self.n_out, 3 * self.n_fingers))
         cdef double[:, ::1] jv = J
         self.jacobian_into(&state[0], &jv[0, 0])
         return J
@@ -457,7 +500,7 @@ cdef class Model:
                      double inv_var, const double* prior_mean, const double* prior_info,
                      double* h, double* data_cost) noexcept nogil:
         """½ (data + prior) cost; h receives the predicted readings."""
-        cdef int m = 3 * self.n_sensors, p = 3 * self.n_fingers, i, j
+        cdef int m = self.n_out, p = 3 * self.n_fingers, i, j
         cdef double d = 0.0, pr = 0.0, e
         self.n_evaluations += 1
         self.readings(x, h)
@@ -533,7 +576,7 @@ cdef class Model:
         coordinates pinned at a bound by the gradient leave the step. x is the start and the
         result; J receives the Jacobian at the result. Returns SOLVE_* codes.
         """
-        cdef int m = 3 * self.n_sensors, p = 3 * self.n_fingers
+        cdef int m = self.n_out, p = 3 * self.n_fingers
         cdef int it, i, j, r, nf, status = SOLVE_MAXITER
         cdef double h[MAXM]
         cdef double hn[MAXM]
@@ -755,7 +798,7 @@ cdef class Tracker:
                 best = dc
                 code[0] = c
                 memcpy(best_x, cand, p * sizeof(double))
-                memcpy(J, Jc, 3 * self.model.n_sensors * p * sizeof(double))
+                memcpy(J, Jc, self.model.n_out * p * sizeof(double))
         memcpy(x, best_x, p * sizeof(double))
         return best
 
@@ -777,14 +820,14 @@ cdef class Tracker:
 
     def run(self, double[:, ::1] y, unsigned char[:, ::1] mask, double[::1] t, bint smooth,
             int commit):
-        """Estimate a block of F frames (y, mask: (F, 3N); t: (F,)).
+        """Estimate a block of F frames (y, mask: (F, n_out); t: (F,)).
 
         Returns (states (F, 3K), status (F,), data_cost (F,), n_valid (F,), reseeded (F,)).
         With `smooth`, the states are RTS-smoothed over the block. The filter state after frame
         `commit` − 1 is kept for the next block, so a caller can pass look-ahead frames.
         """
         cdef int F = y.shape[0], K = self.model.n_fingers, p = 3 * K, s = 2 * p
-        cdef int m = 3 * self.model.n_sensors
+        cdef int m = self.model.n_out
         cdef cnp.ndarray[double, ndim=2] states = np.zeros((F, p))
         cdef cnp.ndarray[cnp.int8_t, ndim=1] status = np.zeros(F, dtype=np.int8)
         cdef cnp.ndarray[double, ndim=1] cost = np.full(F, np.nan)

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from estimator import _core
 from estimator.calibration.gesture import FitCalibration, apply_fit_to_rig, background_readings
 from estimator.calibration.iron import IronCalibration, apply_iron
 from estimator.io.recording import Recording
@@ -17,8 +18,19 @@ from estimator.model import Geometry, compiled_model, geometry, predict_readings
 from estimator.rig import Rig
 from estimator.solver import EstimateOptions, EstimateResult, estimate_sequence
 from estimator.solver.sequence import Progress
+from estimator.uniform import (
+    BackgroundMode,
+    complement,
+    fit_field,
+    resolve_mode,
+    smooth_field,
+    uniform_basis,
+)
 
 FloatArray = NDArray[np.float64]
+#: In 'auto' without an IMU, the estimated field replaces the rest background only when the
+#: rest background leaves this many times the residual (a turned hand: ten times or more).
+TURNING_RESIDUAL_RATIO = 2.0
 
 
 @dataclass(frozen=True)
@@ -68,18 +80,92 @@ def measurements(rig: Rig, rec: Recording, geom: Geometry,
 def estimate_recording(rig: Rig, rec: Recording, options: EstimateOptions,
                        fingers: list[str] | None = None, sensors: list[str] | None = None,
                        iron: IronCalibration | None = None, fit: FitCalibration | None = None,
-                       progress: Progress | None = None) -> EstimateResult:
+                       progress: Progress | None = None,
+                       background: BackgroundMode = "auto") -> EstimateResult:
     """Poses of the chosen fingers (default all magnet-wearing) from the chosen sensors; with a
-    fit, on the fitted rig with its background removed (IMU-turned when there are quaternions)."""
+    fit, on the fitted rig. The uniform background field is handled as `background` says
+    (estimator.uniform); the result's `background` and `message` tell which and why."""
     options = options.validate()
-    background = None
     if fit is not None:
         rig = apply_fit_to_rig(rig, fit)
     geom = geometry(rig, fingers, sensors)
+    mode, reason = resolve_mode(background, geom, rec, fit)
+    removed = None
     if fit is not None:
-        background = background_readings(geom, rec, fit)
-    meas = measurements(rig, rec, geom, iron, options.model, background)
+        removed = background_readings(geom, rec, fit, use_imu=mode == "imu")
+    meas = measurements(rig, rec, geom, iron, options.model, removed)
     model = compiled_model(geom, options.model)
     n = rec.n_frames
-    return estimate_sequence(model, list(geom.fingers), rec.t, meas.y.reshape(n, -1),
-                             meas.usable.reshape(n, -1).astype(np.uint8), options, progress)
+    y = meas.y.reshape(n, -1)
+    mask = meas.usable.reshape(n, -1)
+    if mode == "estimated":
+        compare = background == "auto"
+        result, mode, reason = _with_estimated_field(geom, model, rec.t, y, mask, options,
+                                                     _share(progress, 3 if compare else 2),
+                                                     compare, reason, fit)
+    else:
+        result = estimate_sequence(model, list(geom.fingers), rec.t, y, mask.astype(np.uint8),
+                                   options, progress)
+    result.background = mode
+    result.message = reason
+    return result
+
+
+def _with_estimated_field(geom: Geometry, model: _core.Model, t: FloatArray, y: FloatArray,
+                          mask: NDArray[np.bool_], options: EstimateOptions,
+                          progress: Progress | None, compare: bool, reason: str,
+                          fit: FitCalibration | None) -> tuple[EstimateResult, BackgroundMode, str]:
+    """Estimate with the uniform field estimated; with `compare`, keep the static background
+    (the fit's, or none) unless it leaves TURNING_RESIDUAL_RATIO times the residual. A still
+    hand's rest background is known better than a field estimated along with the poses, which
+    also soaks up calibration errors."""
+    fingers = list(geom.fingers)
+    field = _estimated_field(geom, model, t, y, mask, options, progress)
+    estimated = estimate_sequence(model, fingers, t, y - field @ uniform_basis(geom).T,
+                                  mask.astype(np.uint8), options, progress)
+    if not compare:
+        return estimated, "estimated", reason
+    static = estimate_sequence(model, fingers, t, y, mask.astype(np.uint8), options, progress)
+    r_static = float(np.nanmean(static.residual_ut))
+    r_est = float(np.nanmean(estimated.residual_ut))
+    if r_static > TURNING_RESIDUAL_RATIO * r_est:
+        return estimated, "estimated", (f"{reason}; the field turned (residual {r_est:.2f} µT "
+                                        f"against {r_static:.2f} µT with the rest background)")
+    kept = "the fit's rest background" if fit else "no background removed"
+    return static, "static", (f"no IMU; the hand kept still: {kept} explains the readings as "
+                              f"well as an estimated field ({r_static:.2f} against "
+                              f"{r_est:.2f} µT)")
+
+
+def _estimated_field(geom: Geometry, model: _core.Model, t: FloatArray, y: FloatArray,
+                     mask: NDArray[np.bool_], options: EstimateOptions,
+                     progress: Progress | None) -> FloatArray:
+    """The slowly varying uniform field (F, 3) µT, hand frame, beyond what was already removed:
+    a first pass with the field projected out, the field fitted to its residuals and smoothed
+    (estimator.uniform)."""
+    q = complement(geom)
+    projected = compiled_model(geom, options.model)
+    projected.set_projection(q)
+    complete = np.all(mask, axis=1)  # a projected reading needs every reading of the frame
+    first = estimate_sequence(projected, list(geom.fingers), t, y @ q.T,
+                              np.repeat(complete[:, None], q.shape[0], axis=1).astype(np.uint8),
+                              options, progress)
+    solved = np.all(np.isfinite(first.states), axis=(1, 2))
+    states = np.where(solved[:, None, None], first.states, 0.0).reshape(len(t), -1)
+    residual = np.where(mask, y - model.predict(np.ascontiguousarray(states)), 0.0)
+    basis = uniform_basis(geom)
+    field, ok = fit_field(basis, residual, mask)
+    return smooth_field(t, field, ok & solved)
+
+
+def _share(progress: Progress | None, passes: int) -> Progress | None:
+    """A progress callback for one of `passes` passes over the frames."""
+    if progress is None or passes == 1:
+        return progress
+    carried = [0]
+
+    def report(n: int) -> None:
+        carried[0] += n
+        progress(carried[0] // passes)
+        carried[0] %= passes
+    return report

@@ -87,10 +87,11 @@ class Rig:
         out["hand"] = self.hand
         out["fingers"] = {}
         for f in self.fingers.values():
-            entry = {"mcp_mm": [_mm(v) for v in f.mcp], "bones_mm": [_mm(v) for v in f.bones]}
+            dims: dict[str, list[float]] = {"mcp_mm": [_mm(v) for v in f.mcp],
+                                            "bones_mm": [_mm(v) for v in f.bones]}
             if any(f.magnet_offset):
-                entry["magnet_offset_mm"] = [_mm(v) for v in f.magnet_offset]
-            out["fingers"][f.name] = entry
+                dims["magnet_offset_mm"] = [_mm(v) for v in f.magnet_offset]
+            out["fingers"][f.name] = dims
         sensors = []
         for s in self.sensors:
             entry: dict[str, Any] = {"id": s.id, "position_mm": [_mm(v) for v in s.position]}

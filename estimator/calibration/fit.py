@@ -13,7 +13,7 @@ from estimator.errors import InputError
 from estimator.io.recording import Recording
 from estimator.model import compiled_model, geometry, predict_readings
 from estimator.pipeline import measurements
-from estimator.rig import Rig
+from estimator.rig import Finger, Rig
 from estimator.solver import EstimateOptions, estimate_sequence
 from estimator.solver.noise import estimate_noise
 
@@ -63,8 +63,8 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
     if rec.quaternions is not None and np.all(np.isfinite(rec.quaternions[a:b])):
         q = rec.quaternions[a:b]
         world = Rotation.from_quat(q[:, [1, 2, 3, 0]]).apply(cal.correction.background_h).mean(axis=0)
-    fingers = {name: ((1e3 * fixed.mcp[i, 0], 1e3 * fixed.mcp[i, 1], 1e3 * fixed.mcp[i, 2]),
-                      (1e3 * fixed.bones[i, 0], 1e3 * fixed.bones[i, 1], 1e3 * fixed.bones[i, 2]))
+    fingers = {name: Finger(name, _triple(fixed.mcp[i]), _triple(fixed.bones[i]),
+                            _triple(fixed.magnet_offset[i]))
                for i, name in enumerate(geom.fingers)}
     extra = {"noise_uT": round(noise, 4), "residual_uT": round(cal.residual_ut, 4),
              "identifiability": {k: {"value": round(float(v), 4), "sd": round(float(s), 4),
@@ -75,3 +75,7 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
                                     for s, e in segments.bends]}}
     return FitCalibration(cal.correction.gain, cal.correction.background_h, sensor_bg,
                           fingers, world, extra)
+
+
+def _triple(v: FloatArray) -> tuple[float, float, float]:
+    return (float(v[0]), float(v[1]), float(v[2]))

@@ -11,7 +11,8 @@ fit.json keys (version 1):
 - "background_H_uT": the uniform background (earth) field in the hand frame while still;
 - "earth_field_world_uT" (only when the gesture had IMU quaternions): the same field in the world;
 - "sensors": {id: {"background_uT": [x, y, z]}} — the background in each sensor's axes;
-- "fingers": {name: {"mcp_mm": [...], "bones_mm": [...]}} — the corrected hand dimensions;
+- "fingers": {name: {"mcp_mm": [...], "bones_mm": [...], "magnet_offset_mm": [...]}} — the
+  corrected hand dimensions and magnet mounting offsets (as in the rig file);
 - "identifiability": {parameter: {"value", "sd", "prior_sd"}}; "residual_uT";
 - "segments": {"rest": [t0, t1], "bends": [[t0, t1], ...]}.
 """
@@ -95,7 +96,7 @@ class FitCalibration:
     gain: float
     background_h_ut: FloatArray
     sensor_background_ut: dict[str, FloatArray]
-    fingers: dict[str, tuple[tuple[float, float, float], tuple[float, float, float]]]  # mm
+    fingers: dict[str, Finger]  # the corrected dimensions (SI, as in the rig)
     earth_field_world_ut: FloatArray | None
     extra: dict[str, Any]
 
@@ -105,12 +106,16 @@ class FitCalibration:
                                "background_H_uT": [round(float(v), 4) for v in self.background_h_ut],
                                "sensors": {sid: {"background_uT": [round(float(v), 4) for v in b]}
                                            for sid, b in self.sensor_background_ut.items()},
-                               "fingers": {name: {"mcp_mm": [round(v, 3) for v in mcp],
-                                                  "bones_mm": [round(v, 3) for v in bones]}
-                                           for name, (mcp, bones) in self.fingers.items()}}
+                               "fingers": {name: {"mcp_mm": _mm(f.mcp), "bones_mm": _mm(f.bones),
+                                                  "magnet_offset_mm": _mm(f.magnet_offset)}
+                                           for name, f in self.fingers.items()}}
         if self.earth_field_world_ut is not None:
             out["earth_field_world_uT"] = [round(float(v), 4) for v in self.earth_field_world_ut]
         return out
+
+
+def _mm(metres: tuple[float, float, float]) -> list[float]:
+    return [round(1e3 * v, 3) for v in metres]
 
 
 def save_fit(path: str | Path, fit: FitCalibration) -> None:
@@ -138,7 +143,7 @@ def load_fit(path: str | Path, sensor_ids: list[str], fingers: list[str]) -> Fit
     fingers_raw = data.get("fingers", {})
     if not isinstance(fingers_raw, dict):
         raise InputError(source, "key 'fingers' must be an object")
-    dims: dict[str, tuple[tuple[float, float, float], tuple[float, float, float]]] = {}
+    dims: dict[str, Finger] = {}
     for name in fingers:
         if name in fingers_raw:
             entry = fingers_raw[name]
@@ -148,7 +153,16 @@ def load_fit(path: str | Path, sensor_ids: list[str], fingers: list[str]) -> Fit
             bones = number_array(entry.get("bones_mm"), (3,), f"fingers.{name}.bones_mm", source)
             if np.any(bones <= 0):
                 raise InputError(source, f"key 'fingers.{name}.bones_mm' must be positive")
-            dims[name] = ((mcp[0], mcp[1], mcp[2]), (bones[0], bones[1], bones[2]))
+            offset = np.zeros(3)
+            if "magnet_offset_mm" in entry:
+                offset = number_array(entry["magnet_offset_mm"], (3,),
+                                      f"fingers.{name}.magnet_offset_mm", source)
+                if np.any(np.abs(offset) > 30):
+                    raise InputError(source, f"key 'fingers.{name}.magnet_offset_mm' must be "
+                                     "within ±30 mm")
+            mcp, bones, offset = mcp / 1e3, bones / 1e3, offset / 1e3
+            dims[name] = Finger(name, (mcp[0], mcp[1], mcp[2]), (bones[0], bones[1], bones[2]),
+                                (offset[0], offset[1], offset[2]))
     earth = data.get("earth_field_world_uT")
     world = number_array(earth, (3,), "earth_field_world_uT", source) if earth is not None else None
     return FitCalibration(float(gain), background, backgrounds, dims, world, {})
@@ -157,10 +171,7 @@ def load_fit(path: str | Path, sensor_ids: list[str], fingers: list[str]) -> Fit
 def apply_fit_to_rig(rig: Rig, fit: FitCalibration) -> Rig:
     """The rig with the fitted hand dimensions and the gain folded into the remanence."""
     fingers = dict(rig.fingers)
-    for name, (mcp, bones) in fit.fingers.items():
-        if name in fingers:
-            fingers[name] = Finger(name, (mcp[0] / 1e3, mcp[1] / 1e3, mcp[2] / 1e3),
-                                   (bones[0] / 1e3, bones[1] / 1e3, bones[2] / 1e3))
+    fingers.update({name: f for name, f in fit.fingers.items() if name in fingers})
     magnet = replace(rig.magnet, remanence=rig.magnet.remanence * fit.gain)
     return replace(rig, fingers=fingers, magnet=magnet)
 

@@ -6,7 +6,9 @@ ellipsoid around its hard-iron offset; calibration maps it back onto a sphere. T
 - 'naive' (thesis Eq. 4.4–4.5): offsets from per-axis min/max, per-axis scale to a common radius;
 - 'freescale' (Freescale AN4246): linear least squares for the offset and the field magnitude,
   no soft iron;
-- 'ellipsoid': a general quadric fit (offset + symmetric soft-iron matrix).
+- 'ellipsoid': a general quadric fit (offset + symmetric soft-iron matrix), refined by
+  geometric least squares (the algebraic quadric fit alone is biased by several per cent when the
+  offset is comparable to the field, which matters for magnet fields ten times the earth's).
 
 All sensors are equalised to one common field magnitude (the mean of their own fits); the overall
 gain common to all sensors is left to the fitting gesture (conventions.md).
@@ -19,6 +21,7 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.optimize import least_squares
 
 from estimator.calibration.iron import IronCalibration, SensorIron
 from estimator.errors import InputError
@@ -101,9 +104,33 @@ def _fit_ellipsoid(b: FloatArray) -> tuple[FloatArray, FloatArray, float]:
     w, v = np.linalg.eigh(a)
     if np.any(w <= 0):
         raise ValueError("the readings do not lie on an ellipsoid")
-    radius = float(np.prod(w) ** (-1.0 / 6.0))  # radius of the sphere of equal volume
     root = (v * np.sqrt(w)) @ v.T  # A^½: maps the ellipsoid onto the unit sphere
+    offset, root = _refine_ellipsoid(b, offset, root)
+    radius = float(abs(np.linalg.det(root)) ** (-1.0 / 3.0))  # sphere of equal volume
     return offset, radius * root, radius
+
+
+_UPPER = np.triu_indices(3)
+
+
+def _refine_ellipsoid(b: FloatArray, offset: FloatArray,
+                      root: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Offset and symmetric M minimising Σ (|M (b − h)| − 1)², from the algebraic fit."""
+    def unpack(p: FloatArray) -> tuple[FloatArray, FloatArray]:
+        m = np.zeros((3, 3))
+        m[_UPPER] = p[3:]
+        return p[:3], m + np.triu(m, 1).T
+
+    def residuals(p: FloatArray) -> FloatArray:
+        h, m = unpack(p)
+        out: FloatArray = np.linalg.norm((b - h) @ m, axis=1) - 1.0
+        return out
+
+    fit = least_squares(residuals, np.concatenate([offset, root[_UPPER]]), method="lm")
+    h, m = unpack(fit.x)
+    if not fit.success or np.any(np.linalg.eigvalsh(m) <= 0):
+        return offset, root
+    return h, m
 
 
 _FITS = {"naive": _fit_naive, "freescale": _fit_freescale, "ellipsoid": _fit_ellipsoid}

@@ -2,7 +2,9 @@
 
 Unknowns: the finger states of every used frame, and the rig corrections — a common gain
 (effective remanence × sensor gain), the uniform background field in the hand frame (the same
-vector at every sensor of the rigid bracket), each finger's MCP joint centre and bone lengths.
+vector at every sensor of the rigid bracket), each finger's MCP joint centre, bone lengths and
+the magnet's mounting offset across the distal bone (lateral, dorsal; the offset along the bone
+is the distal length).
 The caliper values are priors (σ given below); PIP/DIP and ab/adduction have priors at 0
 because the gesture keeps them straight. From one frame this is hopeless (the thesis found so);
 over hundreds of frames with the priors it is well posed, and the posterior standard
@@ -28,13 +30,16 @@ FloatArray = NDArray[np.float64]
 class Priors:
     """Prior standard deviations: gain (relative), lengths (m), angles (rad).
 
-    The defaults hold the caliper values tightly: without a model of the magnet's mounting
-    offset, free joint centres and bone lengths fitted the gesture to the noise yet made
-    other poses worse (sample-real1: 2.3° and a 3.9 µT residual, against 1.9° and 1.4 µT)."""
+    Caliper values are off by up to ±3 mm, yet the defaults hold them at 0.3 mm and the
+    magnet's offset at 1 mm: the gesture (MCP only, PIP straight) cannot tell the bones
+    apart, and with realistic priors the free directions soaked up small model errors. Over
+    sample-real1 and five simulated gloves (bench/pipeline.py) σ = 2 mm / 3 mm gave 3.4° and
+    2.7° mean error, these values 1.35° and 1.7° (README, "Calibration")."""
 
     gain: float = 0.05
     mcp_m: float = 0.0003
     bone_m: float = 0.0003
+    magnet_m: float = 0.001
     pip_rad: float = np.radians(8.0)
     abd_rad: float = np.radians(5.0)
 
@@ -42,15 +47,18 @@ class Priors:
 @dataclass(frozen=True)
 class RigCorrection:
     """gain: multiplies the magnets' field; background_h (3,) µT: uniform field in the hand
-    frame; mcp_delta, bone_delta (K, 3) m: added to the caliper values."""
+    frame; mcp_delta, bone_delta, offset_delta (K, 3) m: added to the caliper values and to the
+    magnets' mounting offsets."""
 
     gain: float
     background_h: FloatArray
     mcp_delta: FloatArray
     bone_delta: FloatArray
+    offset_delta: FloatArray
 
     def apply(self, geom: Geometry) -> Geometry:
         return replace(geom, mcp=geom.mcp + self.mcp_delta, bones=geom.bones + self.bone_delta,
+                       magnet_offset=geom.magnet_offset + self.offset_delta,
                        remanence=geom.remanence * self.gain)
 
 
@@ -80,19 +88,21 @@ def self_calibrate(geom: Geometry, readings: FloatArray, usable: NDArray[np.bool
     """Bundle adjustment. readings (F, N, 3) µT in sensor axes (iron-calibrated), usable
     (F, N, 3); initial_states (F, K, 3) rad; initial_background_h (3,) µT."""
     n_frames, k = initial_states.shape[0], geom.n_fingers
-    n_glob = 4 + 6 * k
+    n_glob = 4 + 8 * k
     rot = geom.sensor_rotations  # (N, 3, 3)
     mask = usable.astype(bool)
     y = np.where(mask, readings, 0.0)
     lower = np.concatenate([np.full(n_glob, -np.inf), np.tile(geom.lower.ravel(), n_frames)])
     upper = np.concatenate([np.full(n_glob, np.inf), np.tile(geom.upper.ravel(), n_frames)])
-    x0 = np.concatenate([[0.0], initial_background_h, np.zeros(6 * k),
+    x0 = np.concatenate([[0.0], initial_background_h, np.zeros(8 * k),
                          np.clip(initial_states, geom.lower, geom.upper).ravel()])
     x0 = np.clip(x0, lower + 1e-9, upper - 1e-9)
 
     def unpack(x: FloatArray) -> tuple[RigCorrection, FloatArray]:
+        offset = np.zeros((k, 3))
+        offset[:, 1:] = x[4 + 6 * k:n_glob].reshape(k, 2)
         corr = RigCorrection(1.0 + x[0], x[1:4], x[4:4 + 3 * k].reshape(k, 3),
-                             x[4 + 3 * k:n_glob].reshape(k, 3))
+                             x[4 + 3 * k:4 + 6 * k].reshape(k, 3), offset)
         return corr, x[n_glob:].reshape(n_frames, k, 3)
 
     def residuals(x: FloatArray) -> FloatArray:
@@ -103,12 +113,13 @@ def self_calibrate(geom: Geometry, readings: FloatArray, usable: NDArray[np.bool
         prior = np.concatenate([[x[0] / priors.gain],
                                 corr.mcp_delta.ravel() / priors.mcp_m,
                                 corr.bone_delta.ravel() / priors.bone_m,
+                                corr.offset_delta[:, 1:].ravel() / priors.magnet_m,
                                 states[:, :, 1].ravel() / priors.pip_rad,
                                 states[:, :, 2].ravel() / priors.abd_rad])
         return np.concatenate([data, prior])
 
     n_data = n_frames * geom.n_sensors * 3
-    n_res = n_data + 1 + 6 * k + 2 * n_frames * k
+    n_res = n_data + 1 + 8 * k + 2 * n_frames * k
     sparsity = lil_matrix((n_res, n_glob + 3 * k * n_frames), dtype=int)
     per_frame = geom.n_sensors * 3
     for f in range(n_frames):
@@ -116,9 +127,9 @@ def self_calibrate(geom: Geometry, readings: FloatArray, usable: NDArray[np.bool
         sparsity[rows, :n_glob] = 1
         sparsity[rows, n_glob + 3 * k * f:n_glob + 3 * k * (f + 1)] = 1
     row = n_data
-    for j in range(1 + 6 * k):
+    for j in range(1 + 8 * k):
         sparsity[row + j, 0 if j == 0 else 4 + (j - 1)] = 1
-    row += 1 + 6 * k
+    row += 1 + 8 * k
     for joint in (1, 2):
         for f in range(n_frames):
             for finger in range(k):
@@ -154,4 +165,7 @@ def _posterior(jac: Any, n_glob: int, k: int, geom: Geometry, x: FloatArray,
         for i, bone in enumerate(("proximal", "middle", "distal")):
             p = 4 + 3 * k + 3 * f + i
             out[f"{name}_{bone}_mm"] = (1e3 * x[p], 1e3 * sd[p], 1e3 * priors.bone_m)
+        for i, side in enumerate(("lateral", "dorsal")):
+            p = 4 + 6 * k + 2 * f + i
+            out[f"{name}_magnet_{side}_mm"] = (1e3 * x[p], 1e3 * sd[p], 1e3 * priors.magnet_m)
     return out

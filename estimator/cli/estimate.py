@@ -18,6 +18,7 @@ from estimator.pipeline import estimate_recording
 from estimator.rig import load_rig
 from estimator.solver import EstimateOptions
 from estimator.solver.options import METHODS, PRIORS
+from estimator.uniform import BACKGROUND_MODES
 
 
 def add_parser(sub: Any) -> None:
@@ -42,6 +43,11 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--accel-psd", type=float, default=EstimateOptions.accel_psd,
                    help="motion prior: spectral density of angular acceleration, (rad/s²)²/Hz "
                    f"(default {EstimateOptions.accel_psd}; raise it for fast motion at low rates)")
+    p.add_argument("--background", choices=BACKGROUND_MODES, default="auto",
+                   help="uniform (earth) field: imu (turned by the quaternions), estimated "
+                   "(3 more unknowns, slowly varying), static (the fit's rest background), or "
+                   "auto (default: imu if there are quaternions, else estimated if "
+                   "overdetermined, else static)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     p.set_defaults(run=run)
 
@@ -58,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     with progress_bar(rec.n_frames, "estimating", args.quiet) as update:
         result = estimate_recording(rig, rec, options, args.fingers, args.sensors, iron, fit,
-                                    update)
+                                    update, args.background)
     elapsed = time.perf_counter() - start
     write_poses(out, result.poses())
     if not args.quiet:
@@ -68,4 +74,5 @@ def run(args: argparse.Namespace) -> int:
               f"({100.0 * result.estimated_fraction:.1f} %) for {', '.join(result.fingers)}; "
               f"mean residual {residual:.3g} µT; {result.n_frames / max(elapsed, 1e-9):.0f} "
               f"frames/s", file=sys.stderr)
+        print(f"background field: {result.background} ({result.message})", file=sys.stderr)
     return 0

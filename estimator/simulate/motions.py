@@ -77,6 +77,16 @@ def fist(rate: float, duration: float | None = None) -> Motion:
     return Motion(t, x)
 
 
+def session(rate: float, duration: float | None = None) -> Motion:
+    """A range-of-motion session: each finger in turn (`individual`, 5/7 of the time), then a
+    fist twice (the rest), as in the four-finger sample recording (35 s)."""
+    total = duration or 35.0
+    first = individual(rate, total * 5.0 / 7.0)
+    second = fist(rate, total * 2.0 / 7.0)
+    t = np.concatenate([first.t, first.t[-1] + 1.0 / rate + second.t])
+    return Motion(t, np.concatenate([first.states, second.states]))
+
+
 def gesture(rate: float, duration: float | None = None) -> Motion:
     """The fitting gesture: still and straight for 2 s, then MCP to 90° (PIP, DIP straight)
     and back, twice."""
@@ -118,6 +128,7 @@ MOTIONS: dict[str, Callable[[float, float | None], Motion]] = {
     "thesis": thesis,
     "individual": individual,
     "fist": fist,
+    "session": session,
     "gesture": gesture,
     "random": random_motion,
     "figure8": figure8,

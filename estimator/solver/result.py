@@ -24,7 +24,8 @@ class FrameStatus(IntEnum):
 @dataclass
 class EstimateResult:
     """t (F,) s; states (F, K, 3) rad, NaN where failed; status (F,); residual_ut (F,) RMS
-    residual per used reading (µT); reseeded (F,) frames solved from fresh starts."""
+    residual per used reading (µT); reseeded (F,) frames solved from fresh starts; background:
+    how the uniform background field was handled, and message: why (estimator.uniform)."""
 
     t: FloatArray
     fingers: list[str]
@@ -32,6 +33,8 @@ class EstimateResult:
     status: NDArray[np.int8]
     residual_ut: FloatArray
     reseeded: NDArray[np.bool_]
+    background: str = ""
+    message: str = ""
 
     @property
     def n_frames(self) -> int:

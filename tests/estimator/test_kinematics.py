@@ -76,11 +76,11 @@ def test_bounds_and_full_angles() -> None:
 def test_magnet_offset_lives_in_the_distal_bone_frame() -> None:
     offset = np.array([0.001, 0.002, 0.003])  # along, lateral, dorsal
     straight, _ = magnet_pose([0.0, 0.0, 0.0], MCP, BONES, offset=offset)
-    np.testing.assert_allclose(straight, MCP + [BONES.sum(), 0, 0] + offset)
+    np.testing.assert_allclose(straight, MCP + np.array([BONES.sum(), 0, 0]) + offset)
     # MCP at 90°: the finger points to −z, its dorsal side faces +x
     bent, axis = magnet_pose([np.pi / 2, 0.0, 0.0], MCP, BONES, offset=offset)
     np.testing.assert_allclose(axis, [0, 0, -1], atol=1e-12)
-    np.testing.assert_allclose(bent, MCP + [0.003, 0.002, -BONES.sum() - 0.001], atol=1e-12)
+    np.testing.assert_allclose(bent, MCP + np.array([0.003, 0.002, -BONES.sum() - 0.001]), atol=1e-12)
     # any pose: the offset keeps its distance from the DIP joint and turns with the bone
     rng = np.random.default_rng(3)
     states = rng.uniform(LOWER_BOUNDS, UPPER_BOUNDS, size=(50, 3))

@@ -1,0 +1,150 @@
+"""The full pipeline on simulated gloves: calibrate iron → calibrate fit → estimate.
+
+    .venv/bin/python bench/pipeline.py [--seeds 0 1 2] [--scenario 1/4-still ...] [--quick]
+
+Each scenario simulates one glove per seed (issue 3's imperfections: 0.5 µT noise, 0.16 µT
+quantisation, hard iron ±40 µT, soft iron ±3 %, caliper errors ±3 mm on bones and joint
+centres and ±0.5 mm on sensors, magnets 3 mm off axis with 4 % lower remanence, earth field
+48 µT) and records a figure-eight, a fitting gesture and a test motion with it. The
+calibration files are made from the first two and the test motion is estimated with each
+calibration choice; the table gives mean and p95 absolute joint error (degrees) per joint
+kind, and the share of frames estimated, against the issue's target.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bench.common import FOUR, rig_with
+from estimator.calibration.fit import calibrate_fit
+from estimator.calibration.gesture import FitCalibration
+from estimator.calibration.iron import IronCalibration
+from estimator.calibration.iron_fit import fit_iron
+from estimator.io.recording import Recording
+from estimator.pipeline import estimate_recording, usable_readings
+from estimator.rig import Rig
+from estimator.simulate import Simulation, SimulationOptions, make_motion, simulate
+from estimator.simulate.simulator import Orientation
+from estimator.solver import EstimateOptions
+
+FloatArray = NDArray[np.float64]
+
+GLOVE = SimulationOptions(noise_ut=0.5, quantisation_ut=0.16, hard_iron_ut=40.0, soft_iron=0.03,
+                          earth_field_ut=48.0, caliper_error_mm=3.0, sensor_error_mm=0.5,
+                          magnet_offset_mm=3.0, remanence_scale=0.96)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    sensors: int
+    fingers: list[str]
+    orientation: Orientation  # of the test motion
+    imu: bool
+    target_deg: float
+    motion: str = "random"
+
+
+SCENARIOS = [
+    Scenario("1/4-still", 4, ["index"], "still", False, 2.0),
+    Scenario("4/8-still", 8, FOUR, "still", False, 3.0, "session"),
+    Scenario("4/4-still", 4, FOUR, "still", False, 6.0, "session"),
+    Scenario("1/4-turning-imu", 4, ["index"], "turning", True, 3.0),
+    Scenario("1/4-turning", 4, ["index"], "turning", False, 4.0),
+]
+
+
+@dataclass(frozen=True)
+class Takes:
+    """One simulated glove: its caliper rig, its calibrations and its test recording."""
+
+    measured_rig: Rig
+    iron: IronCalibration
+    gesture: Recording
+    fit: FitCalibration | None
+    test: Simulation
+    fit_error: str
+
+
+def make_takes(scenario: Scenario, seed: int, test_seconds: float | None = None) -> Takes:
+    rig = rig_with(scenario.sensors, scenario.fingers)
+    rig = replace(rig, sensors=tuple(replace(s, range_ut=1200.0) for s in rig.sensors))
+    opts = replace(GLOVE, seed=seed, imu=scenario.imu)
+    figure8 = simulate(rig, make_motion("figure8", 50.0, 20.0),
+                       replace(opts, orientation="figure8")).recording
+    measured = simulate(rig, make_motion("figure8", 50.0, 1.0), opts).measured_rig
+    iron, _ = fit_iron(figure8.raw, usable_readings(measured, figure8, figure8.sensor_ids),
+                       figure8.sensor_ids, "ellipsoid", "figure8")
+    gesture = simulate(rig, make_motion("gesture", 50.0, 14.0), opts).recording
+    fit, error = None, ""
+    try:
+        fit = calibrate_fit(measured, gesture, iron)
+    except Exception as exc:  # reported in the table, the other choices still run
+        error = str(exc)
+    test = simulate(rig, make_motion(scenario.motion, 50.0, test_seconds),
+                    replace(opts, orientation=scenario.orientation))
+    return Takes(measured, iron, gesture, fit, test, error)
+
+
+def errors(glove: Takes, fit: FitCalibration | None, options: EstimateOptions) -> FloatArray:
+    """Absolute error (F, K, 3) degrees over MCP, PIP, ab/adduction; NaN where not estimated."""
+    sim = glove.test
+    result = estimate_recording(glove.measured_rig, sim.recording, options, iron=glove.iron,
+                                fit=fit)
+    truth = sim.truth
+    estimate = result.poses().angles
+    err: FloatArray = np.abs(estimate - truth.angles)[:, :, [0, 1, 3]]
+    return err
+
+
+Choice = tuple[str, Callable[[Takes], FitCalibration | None], EstimateOptions]
+CHOICES: list[Choice] = [
+    ("self-calibration + smoother", lambda g: g.fit, EstimateOptions()),
+    ("self-calibration, no prior", lambda g: g.fit, EstimateOptions(prior="none")),
+]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--scenario", nargs="+", help="names (default: all)")
+    parser.add_argument("--seconds", type=float, help="test motion length (default: its own)")
+    args = parser.parse_args()
+    chosen = [s for s in SCENARIOS if not args.scenario or s.name in args.scenario]
+    print(f"{'scenario':18} {'choice':30} {'mean':>5} {'MCP':>11} {'PIP':>11} {'abd':>11} "
+          f"{'frames':>7}  target")
+    print(f"{'':18} {'':30} {'':>5} {'mean/p95':>11} {'mean/p95':>11} {'mean/p95':>11}")
+    for scenario in chosen:
+        start = time.perf_counter()
+        gloves = [make_takes(scenario, seed, args.seconds) for seed in args.seeds]
+        for g, seed in zip(gloves, args.seeds, strict=True):
+            if g.fit_error:
+                print(f"{scenario.name:18} seed {seed}: fit rejected: {g.fit_error}")
+        for label, pick, options in CHOICES:
+            errs = [errors(g, pick(g), options) for g in gloves if pick(g) is not None
+                    or label.startswith("no fit")]
+            if not errs:
+                continue
+            e = np.concatenate([x.reshape(-1, 3) for x in errs])
+            frames = np.mean(np.isfinite(e[:, 0]))
+            per = [f"{np.nanmean(e[:, j]):5.2f}/{np.nanpercentile(e[:, j], 95):5.2f}"
+                   for j in range(3)]
+            mean = float(np.nanmean(e))
+            verdict = "ok" if mean <= scenario.target_deg and frames >= 0.99 else "MISSED"
+            print(f"{scenario.name:18} {label:30} {mean:5.2f} {per[0]:>11} {per[1]:>11} "
+                  f"{per[2]:>11} {100 * frames:6.1f}%  ≤{scenario.target_deg:g}° {verdict}")
+        print(f"{'':18} ({time.perf_counter() - start:.0f} s for {len(gloves)} gloves)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,113 @@
+"""The uniform background field (earth and other distant sources) during a recording.
+
+It is the same vector at every sensor of the rigid bracket (conventions.md) and reads as
+R_nᵀ b at sensor n. Four ways to know it, chosen per recording:
+
+- 'imu': the fit's world field turned into the hand frame by the recording's quaternions;
+- 'estimated': three more unknowns per frame. A first pass solves the finger states with the
+  uniform field projected out of the readings (variable projection: per frame, the readings'
+  component that a uniform field could explain is ignored); the field is then fitted to that
+  pass's residuals, smoothed over time (it varies slowly as the hand turns) and removed, and a
+  second pass solves with all readings. Needs 3N − 3 > 3K (overdetermined without the field);
+- 'static': the fit's rest background (the thesis' method; right while the hand is still);
+- 'auto' (default): 'imu' when the recording and the fit have quaternions, else 'estimated' when
+  the system stays overdetermined, else 'static'.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from estimator.calibration.gesture import FitCalibration
+from estimator.errors import InputError
+from estimator.io.recording import Recording
+from estimator.model import Geometry
+
+FloatArray = NDArray[np.float64]
+BackgroundMode = Literal["auto", "imu", "estimated", "static"]
+BACKGROUND_MODES: tuple[BackgroundMode, ...] = ("auto", "imu", "estimated", "static")
+#: Standard deviation (s) of the Gaussian that smooths the estimated field over time.
+SMOOTHING_S = 0.25
+
+
+def uniform_basis(geom: Geometry) -> FloatArray:
+    """U (3N, 3): the readings of a uniform field b (hand frame) are U · b."""
+    basis: FloatArray = np.concatenate([r.T for r in geom.sensor_rotations], axis=0)
+    return basis
+
+
+def complement(geom: Geometry) -> FloatArray:
+    """Q (3N − 3, 3N), orthonormal rows orthogonal to every uniform field's readings."""
+    q, _ = np.linalg.qr(uniform_basis(geom), mode="complete")
+    out: FloatArray = np.ascontiguousarray(q[:, 3:].T)
+    return out
+
+
+def overdetermined(geom: Geometry) -> bool:
+    """Whether the readings still outnumber the unknowns once the field is unknown too."""
+    return 3 * geom.n_sensors - 3 > 3 * geom.n_fingers
+
+
+def resolve_mode(mode: BackgroundMode, geom: Geometry, rec: Recording,
+                 fit: FitCalibration | None) -> tuple[BackgroundMode, str]:
+    """The mode to use and why; InputError when an explicit choice cannot work."""
+    if mode not in BACKGROUND_MODES:
+        raise InputError("--background", f"unknown background mode '{mode}' "
+                         f"({', '.join(BACKGROUND_MODES)})")
+    has_imu = rec.quaternions is not None and fit is not None \
+        and fit.earth_field_world_ut is not None
+    counts = (f"{3 * geom.n_sensors} readings for {3 * geom.n_fingers} angles "
+              f"+ 3 field components")
+    if mode == "imu" and not has_imu:
+        raise InputError("--background", "'imu' needs quaternions in the recording and a fit "
+                         "made from a gesture with quaternions")
+    if mode == "estimated" and not overdetermined(geom):
+        raise InputError("--background", f"the uniform field cannot be estimated: {counts} "
+                         "is not overdetermined; use more sensors, fewer fingers, or an IMU")
+    if mode == "static" and fit is None:
+        return "static", "no fit: no background removed"
+    if mode != "auto":
+        return mode, "chosen"
+    if has_imu:
+        return "imu", "the recording and the fit have IMU quaternions"
+    if overdetermined(geom):
+        return "estimated", f"no IMU; {counts} stays overdetermined"
+    if fit is None:
+        return "static", f"no IMU and {counts} is not overdetermined; no fit: no background"
+    return "static", (f"no IMU and {counts} is not overdetermined: the fit's rest background "
+                      "is used, right only while the hand does not turn")
+
+
+def fit_field(basis: FloatArray, residual: FloatArray, mask: NDArray[np.bool_]
+              ) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Per frame, the uniform field (F, 3) µT that best explains residual (F, 3N) over the
+    usable readings; the second array says where at least four readings made that possible."""
+    n = residual.shape[0]
+    field = np.zeros((n, 3))
+    ok = mask.sum(axis=1) >= 4
+    for f in np.flatnonzero(ok):
+        rows = mask[f]
+        field[f] = np.linalg.lstsq(basis[rows], residual[f, rows], rcond=None)[0]
+    return field, ok
+
+
+def smooth_field(t: FloatArray, field: FloatArray, valid: NDArray[np.bool_],
+                 sigma_s: float = SMOOTHING_S) -> FloatArray:
+    """Gaussian-weighted average over the valid frames, at every frame (F, 3)."""
+    if not np.any(valid):
+        return np.zeros_like(field)
+    tv, fv = t[valid], field[valid]
+    out = np.empty_like(field)
+    half = 4.0 * sigma_s
+    for f in range(t.shape[0]):
+        lo, hi = np.searchsorted(tv, [t[f] - half, t[f] + half])
+        if hi <= lo:  # a long gap: the nearest valid frame
+            j = int(np.argmin(np.abs(tv - t[f])))
+            out[f] = fv[j]
+            continue
+        w = np.exp(-0.5 * ((tv[lo:hi] - t[f]) / sigma_s) ** 2)
+        out[f] = w @ fv[lo:hi] / w.sum()
+    return out

@@ -1,0 +1,85 @@
+"""The uniform background field: projection, estimation while the hand turns, the auto choice."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from estimator.errors import InputError
+from estimator.io import write_recording
+from estimator.model import compiled_model, geometry, predict_readings
+from estimator.pipeline import estimate_recording
+from estimator.rig import Rig
+from estimator.simulate import SimulationOptions, make_motion, simulate
+from estimator.solver import EstimateOptions
+from estimator.uniform import complement, resolve_mode, smooth_field, uniform_basis
+from tests.estimator.test_cli import run
+
+
+def one_finger(rig: Rig) -> Rig:
+    return replace(rig, magnets_on=("index",))
+
+
+def test_projection_removes_any_uniform_field(example_rig: Rig) -> None:
+    geom = geometry(example_rig)
+    q = complement(geom)
+    basis = uniform_basis(geom)
+    assert q.shape == (9, 12)
+    np.testing.assert_allclose(q @ q.T, np.eye(9), atol=1e-12)
+    np.testing.assert_allclose(q @ basis, 0.0, atol=1e-12)  # a uniform field leaves no trace
+    model = compiled_model(geom)
+    model.set_projection(q)
+    x = np.radians([[30, 40, 5], [10, 0, 0], [60, 20, -5], [0, 0, 0]])
+    np.testing.assert_allclose(model.predict(np.ascontiguousarray(x.reshape(1, -1)))[0],
+                               q @ predict_readings(geom, x).ravel(), rtol=1e-9, atol=1e-9)
+    plain = compiled_model(geom).jacobian(np.ascontiguousarray(x.ravel()))
+    np.testing.assert_allclose(model.jacobian(np.ascontiguousarray(x.ravel())), q @ plain,
+                               rtol=1e-9, atol=1e-9)
+
+
+def test_turning_hand_without_imu_estimates_the_earth_field(example_rig: Rig) -> None:
+    rig = one_finger(example_rig)
+    sim = simulate(rig, make_motion("random", 50.0, 16.0), SimulationOptions(
+        noise_ut=0.5, earth_field_ut=50.0, orientation="turning", turning_deg=35.0, seed=3))
+    truth = sim.truth.angles[:, :, [0, 1, 3]]
+    auto = estimate_recording(rig, sim.recording, EstimateOptions())
+    assert auto.background == "estimated"
+    error = np.nanmean(np.abs(auto.poses().angles[:, :, [0, 1, 3]] - truth))
+    ignored = estimate_recording(rig, sim.recording, EstimateOptions(), background="static")
+    worse = np.nanmean(np.abs(ignored.poses().angles[:, :, [0, 1, 3]] - truth))
+    assert auto.estimated_fraction >= 0.99
+    assert error <= 3.0, error  # 2.4° here; 0.6° for the same motion with no earth field
+    assert worse > 5 * error  # the turning earth field, left in, ruins the estimate
+
+
+def test_auto_falls_back_when_not_overdetermined(example_rig: Rig, tmp_path: Path) -> None:
+    sim = simulate(example_rig, make_motion("individual", 50.0, 2.0), SimulationOptions(seed=0))
+    geom = geometry(example_rig)  # four fingers, four sensors: 12 readings, 15 unknowns
+    mode, reason = resolve_mode("auto", geom, sim.recording, None)
+    assert mode == "static" and "not overdetermined" in reason
+    with pytest.raises(InputError, match="cannot be estimated"):
+        resolve_mode("estimated", geom, sim.recording, None)
+    with pytest.raises(InputError, match="quaternions"):
+        resolve_mode("imu", geom, sim.recording, None)
+    rec, rig = tmp_path / "r.csv", tmp_path / "rig.json"
+    write_recording(rec, sim.recording)
+    rig.write_text(json.dumps(example_rig.to_dict()))
+    done = run("estimate", rec, "--rig", rig, "--background", "estimated", "-o", tmp_path / "p.csv")
+    assert done.returncode == 2 and "not overdetermined" in done.stderr
+    assert not (tmp_path / "p.csv").exists()
+
+
+def test_smoothing_bridges_gaps() -> None:
+    t = np.arange(100) / 50.0
+    field = np.column_stack([t, -t, np.ones_like(t)])
+    valid = np.ones(100, dtype=bool)
+    valid[40:60] = False
+    field[~valid] = 1e6  # must not leak in
+    out = smooth_field(t, field, valid, 0.05)
+    assert np.all(np.abs(out) < 10)
+    np.testing.assert_allclose(out[10:30, 2], 1.0)
+    np.testing.assert_allclose(out[10:30, 0], t[10:30], atol=1e-3)
