@@ -30,6 +30,7 @@ from estimator.calibration.fit import calibrate_fit
 from estimator.calibration.gesture import FitCalibration
 from estimator.calibration.iron import IronCalibration
 from estimator.calibration.iron_fit import fit_iron
+from estimator.errors import InputError
 from estimator.io.recording import Recording
 from estimator.pipeline import estimate_recording, usable_readings
 from estimator.rig import Rig
@@ -72,6 +73,7 @@ class Takes:
     iron: IronCalibration
     gesture: Recording
     fit: FitCalibration | None
+    thesis_fit: FitCalibration | None
     test: Simulation
     fit_error: str
 
@@ -86,14 +88,15 @@ def make_takes(scenario: Scenario, seed: int, test_seconds: float | None = None)
     iron, _ = fit_iron(figure8.raw, usable_readings(measured, figure8, figure8.sensor_ids),
                        figure8.sensor_ids, "ellipsoid", "figure8")
     gesture = simulate(rig, make_motion("gesture", 50.0, 14.0), opts).recording
-    fit, error = None, ""
+    fit, thesis, error = None, None, ""
     try:
         fit = calibrate_fit(measured, gesture, iron)
-    except Exception as exc:  # reported in the table, the other choices still run
+        thesis = calibrate_fit(measured, gesture, iron, method="thesis")
+    except InputError as exc:  # reported in the table, the other choices still run
         error = str(exc)
     test = simulate(rig, make_motion(scenario.motion, 50.0, test_seconds),
                     replace(opts, orientation=scenario.orientation))
-    return Takes(measured, iron, gesture, fit, test, error)
+    return Takes(measured, iron, gesture, fit, thesis, test, error)
 
 
 def errors(glove: Takes, fit: FitCalibration | None, options: EstimateOptions) -> FloatArray:
@@ -111,6 +114,7 @@ Choice = tuple[str, Callable[[Takes], FitCalibration | None], EstimateOptions]
 CHOICES: list[Choice] = [
     ("self-calibration + smoother", lambda g: g.fit, EstimateOptions()),
     ("self-calibration, no prior", lambda g: g.fit, EstimateOptions(prior="none")),
+    ("thesis scale factors + smoother", lambda g: g.thesis_fit, EstimateOptions()),
 ]
 
 
@@ -131,8 +135,7 @@ def main() -> None:
             if g.fit_error:
                 print(f"{scenario.name:18} seed {seed}: fit rejected: {g.fit_error}")
         for label, pick, options in CHOICES:
-            errs = [errors(g, pick(g), options) for g in gloves if pick(g) is not None
-                    or label.startswith("no fit")]
+            errs = [errors(g, pick(g), options) for g in gloves if pick(g) is not None]
             if not errs:
                 continue
             e = np.concatenate([x.reshape(-1, 3) for x in errs])
@@ -143,7 +146,10 @@ def main() -> None:
             verdict = "ok" if mean <= scenario.target_deg and frames >= 0.99 else "MISSED"
             print(f"{scenario.name:18} {label:30} {mean:5.2f} {per[0]:>11} {per[1]:>11} "
                   f"{per[2]:>11} {100 * frames:6.1f}%  ≤{scenario.target_deg:g}° {verdict}")
-        print(f"{'':18} ({time.perf_counter() - start:.0f} s for {len(gloves)} gloves)")
+        modes = sorted({estimate_recording(g.measured_rig, g.test.recording, EstimateOptions(
+            prior="none"), iron=g.iron, fit=g.fit).background for g in gloves if g.fit})
+        print(f"{'':18} (background field: {', '.join(modes)}; "
+              f"{time.perf_counter() - start:.0f} s for {len(gloves)} gloves)")
 
 
 if __name__ == "__main__":

@@ -97,6 +97,8 @@ def estimate_recording(rig: Rig, rec: Recording, options: EstimateOptions,
     model = compiled_model(geom, options.model)
     n = rec.n_frames
     y = meas.y.reshape(n, -1)
+    if fit is not None and fit.sensor_scale:  # the thesis' per-sensor, per-axis factors
+        y = y * np.concatenate([fit.sensor_scale.get(s, np.ones(3)) for s in geom.sensor_ids])
     mask = meas.usable.reshape(n, -1)
     if mode == "estimated":
         compare = background == "auto"

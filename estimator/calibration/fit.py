@@ -11,7 +11,7 @@ from estimator.calibration.iron import IronCalibration
 from estimator.calibration.selfcal import Priors, self_calibrate
 from estimator.errors import InputError
 from estimator.io.recording import Recording
-from estimator.model import compiled_model, geometry, predict_readings
+from estimator.model import Geometry, compiled_model, geometry, predict_readings
 from estimator.pipeline import measurements
 from estimator.rig import Finger, Rig
 from estimator.solver import EstimateOptions, estimate_sequence
@@ -22,10 +22,22 @@ MIN_FLEXION_DEG = 50.0
 MAX_FRAMES = 250  # gesture frames used by the bundle adjustment
 
 
+FIT_METHODS = ("selfcal", "thesis")
+
+
 def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
-                  priors: Priors | None = None) -> FitCalibration:
-    """Fit calibration of the rig's magnet-wearing fingers from a fitting gesture."""
-    geom = geometry(rig)
+                  priors: Priors | None = None, method: str = "selfcal") -> FitCalibration:
+    """Fit calibration of the rig's magnet-wearing fingers from a fitting gesture: the rig
+    self-calibration, or the thesis' per-sensor, per-axis scale factors on the caliper rig."""
+    if method not in FIT_METHODS:
+        raise InputError("--method", f"unknown fit method '{method}' (selfcal or thesis)")
+    every = geometry(rig)
+    live = [sid for n, sid in enumerate(every.sensor_ids)
+            if np.any(measurements(rig, rec, every, iron).usable[:, n])]
+    if 3 * len(live) <= 3 * every.n_fingers:
+        raise InputError(rec.source, f"only {len(live)} sensors gave readings "
+                         f"({', '.join(live) or 'none'}); at least {every.n_fingers + 1} are needed")
+    geom = geometry(rig, sensors=live)  # a dead sensor is left out
     meas = measurements(rig, rec, geom, iron)
     n = rec.n_frames
     segments = segment_gesture(rec.t, meas.y, meas.usable, rec.source)
@@ -49,6 +61,21 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
     if weak:
         raise InputError(rec.source, f"not enough flexion of {', '.join(weak)} (MCP reached "
                          f"{np.nanmin(peak):.0f}°, about 90° is needed)")
+    segments_extra: dict[str, object] = {
+        "rest": [round(float(rec.t[a]), 3), round(float(rec.t[b - 1]), 3)],
+        "bends": [[round(float(rec.t[s]), 3), round(float(rec.t[e - 1]), 3)]
+                  for s, e in segments.bends]}
+    dead = [sid for sid in every.sensor_ids if sid not in live]
+    common: dict[str, object] = {"noise_uT": round(noise, 4), "segments": segments_extra}
+    if dead:
+        common["missing_sensors"] = dead
+    if method == "thesis":
+        scales = _thesis_scales(geom, y.reshape(meas.y.shape), meas.usable, guess.states)
+        sensor_bg = {sid: every.sensor_rotations[i].T @ background_h
+                     for i, sid in enumerate(every.sensor_ids)}
+        sensor_bg.update({sid: per_sensor_bg[i] for i, sid in enumerate(geom.sensor_ids)})
+        return FitCalibration(1.0, background_h, sensor_bg, {}, None,
+                              common, "thesis", scales)
     used = np.unique(np.linspace(0, n - 1, min(n, MAX_FRAMES)).astype(int))
     cal = self_calibrate(geom, meas.y[used], meas.usable[used], np.nan_to_num(guess.states[used]),
                          background_h, noise, priors or Priors())
@@ -57,8 +84,8 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
                          f"{cal.residual_ut:.2f} µT against noise {noise:.2f} µT): wrong "
                          f"fingers moved, or the PIP joints bent")
     fixed = cal.correction.apply(geom)
-    sensor_bg = {sid: geom.sensor_rotations[i].T @ cal.correction.background_h
-                 for i, sid in enumerate(geom.sensor_ids)}
+    sensor_bg = {sid: every.sensor_rotations[i].T @ cal.correction.background_h
+                 for i, sid in enumerate(every.sensor_ids)}
     world = None
     if rec.quaternions is not None and np.all(np.isfinite(rec.quaternions[a:b])):
         q = rec.quaternions[a:b]
@@ -66,15 +93,28 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
     fingers = {name: Finger(name, _triple(fixed.mcp[i]), _triple(fixed.bones[i]),
                             _triple(fixed.magnet_offset[i]))
                for i, name in enumerate(geom.fingers)}
-    extra = {"noise_uT": round(noise, 4), "residual_uT": round(cal.residual_ut, 4),
+    extra = {**common, "residual_uT": round(cal.residual_ut, 4),
              "identifiability": {k: {"value": round(float(v), 4), "sd": round(float(s), 4),
                                      "prior_sd": None if not np.isfinite(p) else round(float(p), 4)}
                                  for k, (v, s, p) in cal.parameters.items()},
-             "segments": {"rest": [round(float(rec.t[a]), 3), round(float(rec.t[b - 1]), 3)],
-                          "bends": [[round(float(rec.t[s]), 3), round(float(rec.t[e - 1]), 3)]
-                                    for s, e in segments.bends]}}
+             }
     return FitCalibration(cal.correction.gain, cal.correction.background_h, sensor_bg,
                           fingers, world, extra)
+
+
+def _thesis_scales(geom: Geometry, y: FloatArray, usable: NDArray[np.bool_],
+                   states: FloatArray) -> dict[str, FloatArray]:
+    """The thesis' correction: per sensor and axis, the factor that best maps the gesture's
+    background-free readings (F, N, 3) onto the caliper model's prediction for MCP flexion
+    with straight fingers (the estimated MCP angles, PIP and ab/adduction at 0)."""
+    gesture = np.zeros_like(np.nan_to_num(states))
+    gesture[:, :, 0] = np.nan_to_num(states[:, :, 0])
+    predicted = predict_readings(geom, gesture)
+    ok = usable & np.all(np.isfinite(states), axis=(1, 2))[:, None, None]
+    num = np.sum(np.where(ok, y * predicted, 0.0), axis=0)
+    den = np.sum(np.where(ok, y * y, 0.0), axis=0)
+    scale = np.where(den > 0, num / np.where(den > 0, den, 1.0), 1.0)
+    return {sid: np.clip(scale[i], 0.2, 5.0) for i, sid in enumerate(geom.sensor_ids)}
 
 
 def _triple(v: FloatArray) -> tuple[float, float, float]:

@@ -6,11 +6,13 @@ at the knuckles to about 90° (PIP and DIP straight) and back, twice. From it co
 background field and the rig corrections (estimator.calibration.selfcal).
 
 fit.json keys (version 1):
-- "method": "selfcal"; "noise_uT": σ of the gesture's readings;
+- "method": "selfcal" (rig self-calibration) or "thesis" (per-sensor, per-axis scale factors,
+  caliper rig, gain 1); "noise_uT": σ of the gesture's readings;
 - "gain": common factor on the magnets' field (effective remanence × sensor gain);
 - "background_H_uT": the uniform background (earth) field in the hand frame while still;
 - "earth_field_world_uT" (only when the gesture had IMU quaternions): the same field in the world;
-- "sensors": {id: {"background_uT": [x, y, z]}} — the background in each sensor's axes;
+- "sensors": {id: {"background_uT": [x, y, z], "scale": [x, y, z]}} — the background in each
+  sensor's axes and (method "thesis" only) the factors applied to its background-free readings;
 - "fingers": {name: {"mcp_mm": [...], "bones_mm": [...], "magnet_offset_mm": [...]}} — the
   corrected hand dimensions and magnet mounting offsets (as in the rig file);
 - "identifiability": {parameter: {"value", "sd", "prior_sd"}}; "residual_uT";
@@ -20,7 +22,7 @@ fit.json keys (version 1):
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -99,13 +101,19 @@ class FitCalibration:
     fingers: dict[str, Finger]  # the corrected dimensions (SI, as in the rig)
     earth_field_world_ut: FloatArray | None
     extra: dict[str, Any]
+    method: str = "selfcal"
+    sensor_scale: dict[str, FloatArray] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"version": 1, "method": "selfcal", **self.extra,
+        sensors: dict[str, dict[str, list[float]]] = {
+            sid: {"background_uT": [round(float(v), 4) for v in b]}
+            for sid, b in self.sensor_background_ut.items()}
+        for sid, scale in self.sensor_scale.items():
+            sensors[sid]["scale"] = [round(float(v), 6) for v in scale]
+        out: dict[str, Any] = {"version": 1, "method": self.method, **self.extra,
                                "gain": round(self.gain, 6),
                                "background_H_uT": [round(float(v), 4) for v in self.background_h_ut],
-                               "sensors": {sid: {"background_uT": [round(float(v), 4) for v in b]}
-                                           for sid, b in self.sensor_background_ut.items()},
+                               "sensors": sensors,
                                "fingers": {name: {"mcp_mm": _mm(f.mcp), "bones_mm": _mm(f.bones),
                                                   "magnet_offset_mm": _mm(f.magnet_offset)}
                                            for name, f in self.fingers.items()}}
@@ -134,12 +142,18 @@ def load_fit(path: str | Path, sensor_ids: list[str], fingers: list[str]) -> Fit
     if not isinstance(sensors_raw, dict):
         raise InputError(source, "key 'sensors' must be an object with one entry per sensor")
     backgrounds: dict[str, FloatArray] = {}
+    scales: dict[str, FloatArray] = {}
     for sid in sensor_ids:
         entry = sensors_raw.get(sid)
         if not isinstance(entry, dict):
             raise InputError(source, f"no background for sensor '{sid}' in key 'sensors'")
         backgrounds[sid] = number_array(entry.get("background_uT"), (3,),
                                         f"sensors.{sid}.background_uT", source)
+        if "scale" in entry:
+            scales[sid] = number_array(entry["scale"], (3,), f"sensors.{sid}.scale", source)
+            if np.any(scales[sid] <= 0.1) or np.any(scales[sid] >= 10):
+                raise InputError(source, f"key 'sensors.{sid}.scale' must hold factors "
+                                 "between 0.1 and 10")
     fingers_raw = data.get("fingers", {})
     if not isinstance(fingers_raw, dict):
         raise InputError(source, "key 'fingers' must be an object")
@@ -165,7 +179,10 @@ def load_fit(path: str | Path, sensor_ids: list[str], fingers: list[str]) -> Fit
                                 (offset[0], offset[1], offset[2]))
     earth = data.get("earth_field_world_uT")
     world = number_array(earth, (3,), "earth_field_world_uT", source) if earth is not None else None
-    return FitCalibration(float(gain), background, backgrounds, dims, world, {})
+    method = data.get("method", "selfcal")
+    if method not in ("selfcal", "thesis"):
+        raise InputError(source, f"key 'method' must be 'selfcal' or 'thesis', not {method!r}")
+    return FitCalibration(float(gain), background, backgrounds, dims, world, {}, method, scales)
 
 
 def apply_fit_to_rig(rig: Rig, fit: FitCalibration) -> Rig:

@@ -49,7 +49,8 @@ def save_iron(path: str | Path, cal: IronCalibration) -> None:
 
 
 def load_iron(path: str | Path, sensor_ids: list[str] | None = None) -> IronCalibration:
-    """Read an iron calibration; with sensor_ids, every named sensor must be in it."""
+    """Read an iron calibration; with sensor_ids, every named sensor must be in it or listed
+    under 'missing_sensors' (dead during the figure-eight; its readings are then unusable)."""
     source = str(path)
     data = read_json_object(path, "iron calibration")
     sensors_raw = data.get("sensors")
@@ -66,8 +67,11 @@ def load_iron(path: str | Path, sensor_ids: list[str] | None = None) -> IronCali
         if abs(np.linalg.det(inv)) < 1e-6:
             raise InputError(source, f"key '{key}.soft_iron_inv' is singular")
         sensors[sid] = SensorIron(offset, inv)
+    missing = data.get("missing_sensors", [])
+    if not isinstance(missing, list) or not all(isinstance(m, str) for m in missing):
+        raise InputError(source, "key 'missing_sensors' must be a list of sensor ids")
     for sid in sensor_ids or []:
-        if sid not in sensors:
+        if sid not in sensors and sid not in missing:
             raise InputError(source, f"no calibration for sensor '{sid}' in key 'sensors'")
     field = data.get("field_uT", float("nan"))
     if not isinstance(field, int | float) or isinstance(field, bool):
@@ -81,11 +85,16 @@ def apply_iron(raw: FloatArray, valid: NDArray[np.bool_], sensor_ids: list[str],
                cal: IronCalibration) -> tuple[FloatArray, NDArray[np.bool_]]:
     """Calibrate raw readings (F, N, 3) µT of the named sensors.
 
-    A calibrated axis is usable only where every raw axis it mixes in is usable.
+    A calibrated axis is usable only where every raw axis it mixes in is usable; a sensor the
+    calibration does not hold (listed as missing) is not usable at all.
     """
     out = np.empty_like(raw)
     ok = np.empty_like(valid)
     for n, sid in enumerate(sensor_ids):
+        if sid not in cal.sensors:  # dead during the figure-eight: not calibrated, not used
+            out[:, n] = 0.0
+            ok[:, n] = False
+            continue
         s = cal.sensors[sid]
         filled = np.where(valid[:, n], raw[:, n], 0.0)
         out[:, n] = (filled - s.offset_ut) @ s.soft_iron_inv.T

@@ -32,6 +32,8 @@ IRON_METHODS: tuple[IronMethod, ...] = ("naive", "freescale", "ellipsoid")
 
 #: Below this share of the sphere of field directions a recording is rejected.
 MIN_COVERAGE = 0.35
+#: A sensor with fewer complete readings is taken as dead and left out.
+MIN_READINGS = 20
 _CELLS = 100  # near-equal-area cells (Fibonacci points) for the coverage measure
 
 
@@ -42,6 +44,7 @@ class IronFitReport:
 
     coverage: dict[str, float]
     spread: dict[str, float]
+    missing: list[str]
 
     @property
     def min_coverage(self) -> float:
@@ -141,18 +144,24 @@ def fit_iron(raw: FloatArray, usable: NDArray[np.bool_], sensor_ids: list[str],
              min_coverage: float = MIN_COVERAGE) -> tuple[IronCalibration, IronFitReport]:
     """Iron calibration of every sensor from raw readings (F, N, 3) µT of a figure-eight.
 
-    Raises InputError (naming the source and the sensor) when a sensor has too few complete
-    readings, when the orientations cover less than min_coverage of the sphere, or when its
-    readings do not fit the method's surface.
+    A sensor without MIN_READINGS complete readings (a dead sensor) is left out and listed as
+    missing. Raises InputError (naming the source and the sensor) when no sensor is left, when
+    the orientations cover less than min_coverage of the sphere, or when a sensor's readings
+    do not fit the method's surface.
     """
     if method not in _FITS:
         raise InputError(source, f"unknown iron method '{method}' ({', '.join(IRON_METHODS)})")
     offsets, matrices, radii, spreads, covers = [], [], [], {}, {}
     complete = [raw[:, n][np.all(usable[:, n], axis=1)] for n in range(len(sensor_ids))]
-    for sid, b in zip(sensor_ids, complete, strict=True):
-        if b.shape[0] < 20:
-            raise InputError(source, f"sensor '{sid}': only {b.shape[0]} complete readings, "
-                             "at least 20 are needed")
+    missing = [sid for sid, b in zip(sensor_ids, complete, strict=True)
+               if b.shape[0] < MIN_READINGS]
+    if len(missing) == len(sensor_ids):
+        raise InputError(source, f"no sensor has {MIN_READINGS} complete readings (sensor "
+                         f"'{sensor_ids[0]}': {complete[0].shape[0]})")
+    kept = [(sid, b) for sid, b in zip(sensor_ids, complete, strict=True) if sid not in missing]
+    sensor_ids = [sid for sid, _ in kept]
+    complete = [b for _, b in kept]
+    for sid, b in kept:
         try:
             offset, matrix, radius = _FITS[method](b)
         except (ValueError, np.linalg.LinAlgError):
@@ -174,7 +183,9 @@ def fit_iron(raw: FloatArray, usable: NDArray[np.bool_], sensor_ids: list[str],
         sensors[sid] = SensorIron(offsets[n], matrix)
         magnitude = np.linalg.norm((complete[n] - offsets[n]) @ matrix.T, axis=1)
         spreads[sid] = float(np.std(magnitude) / np.mean(magnitude))
-    report = IronFitReport(covers, spreads)
-    extra = {"coverage": {k: round(v, 4) for k, v in covers.items()},
-             "spread": {k: round(v, 6) for k, v in spreads.items()}}
+    report = IronFitReport(covers, spreads, missing)
+    extra: dict[str, object] = {"coverage": {k: round(v, 4) for k, v in covers.items()},
+                                "spread": {k: round(v, 6) for k, v in spreads.items()}}
+    if missing:
+        extra["missing_sensors"] = missing
     return IronCalibration(method, common, sensors, extra), report

@@ -14,14 +14,13 @@ deviations say which corrections the gesture identified.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import least_squares
-from scipy.sparse import csr_matrix, lil_matrix
 
-from estimator.model import FieldModel, Geometry, field_at_sensors
+from estimator import _core
+from estimator.calibration.bundle import GaussianPriors, solve_bundle
+from estimator.model import FieldModel, Geometry, compiled_model
 
 FloatArray = NDArray[np.float64]
 
@@ -87,85 +86,87 @@ def self_calibrate(geom: Geometry, readings: FloatArray, usable: NDArray[np.bool
                    model: FieldModel = "cylinder") -> SelfCalibration:
     """Bundle adjustment. readings (F, N, 3) µT in sensor axes (iron-calibrated), usable
     (F, N, 3); initial_states (F, K, 3) rad; initial_background_h (3,) µT."""
-    n_frames, k = initial_states.shape[0], geom.n_fingers
+    problem = _Problem(geom, readings, usable, noise_ut, model)
+    k = geom.n_fingers
     n_glob = 4 + 8 * k
-    rot = geom.sensor_rotations  # (N, 3, 3)
-    mask = usable.astype(bool)
-    y = np.where(mask, readings, 0.0)
-    lower = np.concatenate([np.full(n_glob, -np.inf), np.tile(geom.lower.ravel(), n_frames)])
-    upper = np.concatenate([np.full(n_glob, np.inf), np.tile(geom.upper.ravel(), n_frames)])
-    x0 = np.concatenate([[0.0], initial_background_h, np.zeros(8 * k),
-                         np.clip(initial_states, geom.lower, geom.upper).ravel()])
-    x0 = np.clip(x0, lower + 1e-9, upper - 1e-9)
-
-    def unpack(x: FloatArray) -> tuple[RigCorrection, FloatArray]:
-        offset = np.zeros((k, 3))
-        offset[:, 1:] = x[4 + 6 * k:n_glob].reshape(k, 2)
-        corr = RigCorrection(1.0 + x[0], x[1:4], x[4:4 + 3 * k].reshape(k, 3),
-                             x[4 + 3 * k:4 + 6 * k].reshape(k, 3), offset)
-        return corr, x[n_glob:].reshape(n_frames, k, 3)
-
-    def residuals(x: FloatArray) -> FloatArray:
-        corr, states = unpack(x)
-        field = field_at_sensors(corr.apply(geom), states, model) + corr.background_h
-        predicted = np.einsum("nji,fnj->fni", rot, field)
-        data = np.where(mask, y - predicted, 0.0).ravel() / noise_ut
-        prior = np.concatenate([[x[0] / priors.gain],
-                                corr.mcp_delta.ravel() / priors.mcp_m,
-                                corr.bone_delta.ravel() / priors.bone_m,
-                                corr.offset_delta[:, 1:].ravel() / priors.magnet_m,
-                                states[:, :, 1].ravel() / priors.pip_rad,
-                                states[:, :, 2].ravel() / priors.abd_rad])
-        return np.concatenate([data, prior])
-
-    n_data = n_frames * geom.n_sensors * 3
-    n_res = n_data + 1 + 8 * k + 2 * n_frames * k
-    sparsity = lil_matrix((n_res, n_glob + 3 * k * n_frames), dtype=int)
-    per_frame = geom.n_sensors * 3
-    for f in range(n_frames):
-        rows = slice(f * per_frame, (f + 1) * per_frame)
-        sparsity[rows, :n_glob] = 1
-        sparsity[rows, n_glob + 3 * k * f:n_glob + 3 * k * (f + 1)] = 1
-    row = n_data
-    for j in range(1 + 8 * k):
-        sparsity[row + j, 0 if j == 0 else 4 + (j - 1)] = 1
-    row += 1 + 8 * k
-    for joint in (1, 2):
-        for f in range(n_frames):
-            for finger in range(k):
-                sparsity[row, n_glob + 3 * k * f + 3 * finger + joint] = 1
-                row += 1
-    fit = least_squares(residuals, x0, jac_sparsity=sparsity, bounds=(lower, upper),
-                        x_scale="jac", max_nfev=200)
-    corr, states = unpack(fit.x)
-    data = fit.fun[:n_data] * noise_ut
-    residual = float(np.sqrt(np.sum(data ** 2) / max(int(mask.sum()), 1)))
-    parameters = _posterior(fit.jac, n_glob, k, geom, fit.x, priors)
-    return SelfCalibration(corr, states, residual, parameters, int(fit.status), str(fit.message))
-
-
-def _posterior(jac: Any, n_glob: int, k: int, geom: Geometry, x: FloatArray,
-               priors: Priors) -> dict[str, tuple[float, float, float]]:
-    """Marginal posterior sd of the global parameters (Gauss–Newton covariance; its block of
-    the globals is their marginal, the per-frame states integrated out)."""
-    j = csr_matrix(jac)  # sparse, as least_squares returns it with jac_sparsity
-    info = (j.T @ j).toarray()
+    global_sd = np.concatenate([[priors.gain], np.full(3, np.inf), np.full(3 * k, priors.mcp_m),
+                                np.full(3 * k, priors.bone_m), np.full(2 * k, priors.magnet_m)])
+    state_sd = np.tile([np.inf, priors.pip_rad, priors.abd_rad], k)
+    g0 = np.concatenate([[0.0], initial_background_h, np.zeros(n_glob - 4)])
+    x0 = initial_states.reshape(initial_states.shape[0], -1)
+    fit = solve_bundle(problem.residuals, problem.linearise, g0, x0, geom.lower.ravel(),
+                       geom.upper.ravel(), GaussianPriors(np.zeros(n_glob), global_sd, state_sd))
+    corr = problem.correction(fit.globals)
+    r = problem.residuals(fit.globals, fit.states) * noise_ut
+    residual = float(np.sqrt(np.sum(r ** 2) / max(int(problem.mask.sum()), 1)))
     try:
-        cov = np.linalg.pinv(info)[:n_glob, :n_glob]
+        sd = np.sqrt(np.maximum(np.diag(np.linalg.inv(fit.information)), 0.0))
     except np.linalg.LinAlgError:
-        cov = np.full((n_glob, n_glob), np.nan)
-    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    out: dict[str, tuple[float, float, float]] = {"gain": (1.0 + x[0], sd[0], priors.gain)}
-    for i, axis in enumerate("xyz"):
-        out[f"background_{axis}_uT"] = (x[1 + i], sd[1 + i], np.inf)
-    for f, name in enumerate(geom.fingers):
-        for i, axis in enumerate("xyz"):
-            p = 4 + 3 * f + i
-            out[f"{name}_mcp_{axis}_mm"] = (1e3 * x[p], 1e3 * sd[p], 1e3 * priors.mcp_m)
-        for i, bone in enumerate(("proximal", "middle", "distal")):
-            p = 4 + 3 * k + 3 * f + i
-            out[f"{name}_{bone}_mm"] = (1e3 * x[p], 1e3 * sd[p], 1e3 * priors.bone_m)
-        for i, side in enumerate(("lateral", "dorsal")):
-            p = 4 + 6 * k + 2 * f + i
-            out[f"{name}_magnet_{side}_mm"] = (1e3 * x[p], 1e3 * sd[p], 1e3 * priors.magnet_m)
-    return out
+        sd = np.full(n_glob, np.nan)
+    message = "converged" if fit.status == 0 else "iteration limit reached"
+    return SelfCalibration(corr, fit.states.reshape(initial_states.shape), residual,
+                           _report(fit.globals, sd, global_sd, geom), fit.status, message)
+
+
+class _Problem:
+    """Per-frame residuals (data over σ, masked) and their Jacobians on the compiled model.
+
+    Globals: gain − 1, background (3), MCP deltas (3K), bone deltas (3K), magnet offsets
+    across the bone (lateral, dorsal; 2K). States: each frame's finger states (3K)."""
+
+    def __init__(self, geom: Geometry, readings: FloatArray, usable: NDArray[np.bool_],
+                 noise_ut: float, model: FieldModel) -> None:
+        self.geom, self.model_kind = geom, model
+        n_frames, m = readings.shape[0], 3 * geom.n_sensors
+        self.mask = usable.reshape(n_frames, m).astype(bool)
+        self.weight = self.mask / noise_ut
+        self.y = np.where(self.mask, readings.reshape(n_frames, m), 0.0)
+        self.basis = np.concatenate([r.T for r in geom.sensor_rotations], axis=0)  # (3N, 3)
+
+    def correction(self, g: FloatArray) -> RigCorrection:
+        k = self.geom.n_fingers
+        offset = np.zeros((k, 3))
+        offset[:, 1:] = g[4 + 6 * k:].reshape(k, 2)
+        return RigCorrection(1.0 + g[0], g[1:4], g[4:4 + 3 * k].reshape(k, 3),
+                             g[4 + 3 * k:4 + 6 * k].reshape(k, 3), offset)
+
+    def _model(self, g: FloatArray) -> _core.Model:
+        return compiled_model(self.correction(g).apply(self.geom), self.model_kind)
+
+    def residuals(self, g: FloatArray, x: FloatArray) -> FloatArray:
+        magnets = self._model(g).predict(np.ascontiguousarray(x))
+        out: FloatArray = (self.y - magnets - self.basis @ g[1:4]) * self.weight
+        return out
+
+    def linearise(self, g: FloatArray, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        model = self._model(g)
+        xs = np.ascontiguousarray(x)
+        magnets = model.predict(xs)
+        r = (self.y - magnets - self.basis @ g[1:4]) * self.weight
+        jg = np.empty((*r.shape, g.size))
+        jg[:, :, 0] = -magnets / (1.0 + g[0])  # the field is linear in the gain
+        jg[:, :, 1:4] = -self.basis
+        for j in range(4, g.size):  # rig corrections: central differences
+            step = np.zeros_like(g)
+            step[j] = 1e-6
+            jg[:, :, j] = -(self._model(g + step).predict(xs)
+                            - self._model(g - step).predict(xs)) / 2e-6
+        jg *= self.weight[:, :, None]
+        jx = -np.stack([model.jacobian(np.ascontiguousarray(s)) for s in xs])
+        jx *= self.weight[:, :, None]
+        return r, jg, jx
+
+
+def _report(g: FloatArray, sd: FloatArray, prior: FloatArray,
+            geom: Geometry) -> dict[str, tuple[float, float, float]]:
+    """Every global as (estimate, posterior sd, prior sd) in display units (gain: 1,
+    background: µT, lengths: mm)."""
+    k = geom.n_fingers
+    names = ["gain"] + [f"background_{a}_uT" for a in "xyz"]
+    names += [f"{f}_mcp_{a}_mm" for f in geom.fingers for a in "xyz"]
+    names += [f"{f}_{b}_mm" for f in geom.fingers for b in ("proximal", "middle", "distal")]
+    names += [f"{f}_magnet_{side}_mm" for f in geom.fingers for side in ("lateral", "dorsal")]
+    scale = np.concatenate([[1.0, 1.0, 1.0, 1.0], np.full(8 * k, 1e3)])
+    value = g + np.concatenate([[1.0], np.zeros(g.size - 1)])
+    return {name: (float(value[i] * scale[i]), float(sd[i] * scale[i]), float(prior[i] * scale[i]))
+            for i, name in enumerate(names)}

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from estimator.calibration.fit import calibrate_fit
+from estimator.calibration.fit import FIT_METHODS, calibrate_fit
 from estimator.calibration.gesture import save_fit
 from estimator.calibration.iron import load_iron, save_iron
 from estimator.calibration.iron_fit import IRON_METHODS, MIN_COVERAGE, fit_iron
@@ -41,6 +41,9 @@ def add_parser(sub: Any) -> None:
     fit.add_argument("--rig", required=True, help="rig JSON (caliper values are the priors)")
     fit.add_argument("--iron", help="iron calibration JSON")
     fit.add_argument("-o", "--output", required=True, help="fit calibration JSON to write")
+    fit.add_argument("--method", choices=FIT_METHODS, default="selfcal",
+                     help="selfcal: rig self-calibration (default); thesis: per-sensor, per-axis "
+                     "scale factors on the caliper rig, for comparison")
     fit.add_argument("--quiet", action="store_true", help="no summary")
     fit.set_defaults(run=run_fit)
 
@@ -52,14 +55,15 @@ def run_fit(args: argparse.Namespace) -> int:
     iron = load_iron(args.iron, rig.sensor_ids) if args.iron else None
     if not args.quiet:
         print("fitting the gesture (bundle adjustment over its frames) ...", file=sys.stderr)
-    fit = calibrate_fit(rig, rec, iron)
+    fit = calibrate_fit(rig, rec, iron, method=args.method)
     save_fit(out, fit)
     if not args.quiet:
         bends = len(fit.extra["segments"]["bends"])
-        print(f"fit: {bends} bends; gain {fit.gain:.3f}; background "
-              f"{np.linalg.norm(fit.background_h_ut):.1f} µT; residual "
-              f"{fit.extra['residual_uT']:.2f} µT (noise {fit.extra['noise_uT']:.2f} µT)",
-              file=sys.stderr)
+        quality = (f"residual {fit.extra['residual_uT']:.2f} µT" if "residual_uT" in fit.extra
+                   else "per-axis scale factors")
+        print(f"fit ({fit.method}): {bends} bends; gain {fit.gain:.3f}; background "
+              f"{np.linalg.norm(fit.background_h_ut):.1f} µT; {quality} (noise "
+              f"{fit.extra['noise_uT']:.2f} µT)", file=sys.stderr)
     return 0
 
 
@@ -71,6 +75,9 @@ def run_iron(args: argparse.Namespace) -> int:
     cal, report = fit_iron(rec.raw, usable, rec.sensor_ids, args.method, rec.source,
                            args.min_coverage)
     save_iron(out, cal)
+    for sid in report.missing:
+        print(f"warning: sensor '{sid}' gave no readings; it is left out of {out}",
+              file=sys.stderr)
     if not args.quiet:
         print(f"iron ({args.method}): field {cal.field_ut:.2f} µT; coverage "
               f"{100 * report.min_coverage:.0f} % (worst sensor); magnitude spread "

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +24,12 @@ def _write(tmp_path: Path, name: str, text: str) -> Path:
 def test_rig_round_trip(example_rig: Rig) -> None:
     again = rig_from_dict(example_rig.to_dict())
     assert again == example_rig
+    index = replace(example_rig.fingers["index"], magnet_offset=(0.0, -0.001, 0.0025))
+    offset = replace(example_rig, fingers={**example_rig.fingers, "index": index})
+    data = offset.to_dict()
+    assert data["fingers"]["index"]["magnet_offset_mm"] == [0.0, -1.0, 2.5]
+    assert "magnet_offset_mm" not in data["fingers"]["middle"]
+    assert rig_from_dict(data) == offset
 
 
 @pytest.mark.parametrize(("text", "message"), [
@@ -37,6 +44,12 @@ def test_rig_round_trip(example_rig: Rig) -> None:
      '"position_mm": [0,0,0]}]}', "positive lengths"),
     ('{"fingers": {"thumb": {"mcp_mm": [1,2,3], "bones_mm": [1,2,3]}}, "sensors": []}',
      "unknown finger 'thumb'"),
+    ('{"fingers": {"index": {"mcp_mm": [1,2,3], "bones_mm": [1,2,3], "magnet_offset_mm": '
+     '[0, 50, 0]}}, "sensors": [{"id": "a", "position_mm": [0,0,0]}]}',
+     "fingers.index.magnet_offset_mm' must be within ±30 mm"),
+    ('{"fingers": {"index": {"mcp_mm": [1,2,3], "bones_mm": [1,2,3], "magnet_offset_mm": '
+     '"x"}}, "sensors": [{"id": "a", "position_mm": [0,0,0]}]}',
+     "magnet_offset_mm' must be a list of three numbers"),
     ('{"fingers": {}, "sensors": [{"id": "a", "position_mm": [0,0,0]}, {"id": "a", '
      '"position_mm": [1,0,0]}]}', "duplicate sensor id 'a'"),
     ('{"fingers": {}, "sensors": [{"id": "a", "position_mm": [0,0,0], "rotation": '

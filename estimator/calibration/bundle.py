@@ -1,0 +1,115 @@
+"""A bounded Levenberg–Marquardt solver for bundle adjustments: a few global unknowns shared
+by many frames, each frame with its own few unknowns.
+
+The normal equations are solved through the Schur complement of the per-frame blocks, so one
+iteration costs F small p×p solves and one g×g solve, whatever the number of frames (a generic
+sparse solver spent most of its time in LSMR on these ill-conditioned problems). Frame unknowns
+have box bounds; a coordinate on its bound whose gradient points outwards is held there for the
+step (an active set, as in the compiled per-frame solver).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+#: (globals (G,), states (F, P)) → residuals (F, M), ∂/∂globals (F, M, G), ∂/∂states (F, M, P)
+Linearise = Callable[[FloatArray, FloatArray], tuple[FloatArray, FloatArray, FloatArray]]
+Residuals = Callable[[FloatArray, FloatArray], FloatArray]
+
+
+@dataclass(frozen=True)
+class BundleResult:
+    """globals (G,), states (F, P); cost ½‖r‖² with priors; information: the Gauss–Newton
+    information of the globals with the states eliminated (G, G); status: 0 converged, 1 the
+    iteration limit; iterations."""
+
+    globals: FloatArray
+    states: FloatArray
+    cost: float
+    information: FloatArray
+    status: int
+    iterations: int
+
+
+@dataclass(frozen=True)
+class GaussianPriors:
+    """Gaussian priors: globals around global_mean with global_sd (G,); states around 0 with
+    state_sd (P,), np.inf for none."""
+
+    global_mean: FloatArray
+    global_sd: FloatArray
+    state_sd: FloatArray
+
+
+def solve_bundle(residuals: Residuals, linearise: Linearise, globals0: FloatArray,
+                 states0: FloatArray, lower: FloatArray, upper: FloatArray,
+                 priors: GaussianPriors,
+                 max_iter: int = 50, rtol: float = 1e-6) -> BundleResult:
+    """Minimise ½ Σ_f ‖r_f(g, x_f)‖² + ½ ‖(g − ḡ)/σ_g‖² + ½ Σ_f ‖x_f/σ_x‖² with lower ≤ x_f
+    ≤ upper (each (P,)). Residual functions get (g, X) with X (F, P)."""
+    g, x = globals0.astype(float).copy(), np.clip(states0, lower, upper).astype(float)
+    wg = 1.0 / priors.global_sd ** 2
+    wx = 1.0 / priors.state_sd ** 2
+
+    def total(gv: FloatArray, xv: FloatArray, r: FloatArray | None = None) -> float:
+        r = residuals(gv, xv) if r is None else r
+        return 0.5 * float(np.sum(r * r) + np.sum(wg * (gv - priors.global_mean) ** 2)
+                           + np.sum(wx * xv * xv))
+
+    r, jg, jx = linearise(g, x)
+    cost = total(g, x, r)
+    mu, nu, status, it = 1e-3, 2.0, 1, 0
+    n_glob, p = g.size, x.shape[1]
+    eye_p = np.eye(p)
+    info = np.zeros((n_glob, n_glob))
+    for it in range(1, max_iter + 1):
+        hgg = np.einsum("fmi,fmj->ij", jg, jg) + np.diag(wg)
+        hgx = np.einsum("fmi,fmj->fij", jg, jx)
+        hxx = np.einsum("fmi,fmj->fij", jx, jx) + np.diag(wx)
+        bg = np.einsum("fmi,fm->i", jg, r) + wg * (g - priors.global_mean)
+        bx = np.einsum("fmi,fm->fi", jx, r) + wx * x
+        # held on a bound: the gradient points outwards
+        held = ((x <= lower) & (bx > 0)) | ((x >= upper) & (bx < 0))
+        free = (~held).astype(float)
+        hxx = hxx * free[:, :, None] * free[:, None, :] + eye_p * held[:, :, None]
+        hgx = hgx * free[:, None, :]
+        bx = bx * free
+        info = hgg - np.einsum("fij,fjk->ik", hgx, np.linalg.solve(hxx, np.swapaxes(hgx, 1, 2)))
+        while True:
+            dg_, dx_ = _damped_step(hgg, hgx, hxx, bg, bx, mu)
+            gn, xn = g + dg_, np.clip(x + dx_, lower, upper)
+            rn = residuals(gn, xn)
+            cn = total(gn, xn, rn)
+            if np.isfinite(cn) and cn < cost:
+                break
+            mu *= nu
+            nu *= 2.0
+            if mu > 1e10:
+                return BundleResult(g, x, cost, info, 0, it)
+        improvement = cost - cn
+        g, x, cost = gn, xn, cn
+        mu, nu = max(mu / 3.0, 1e-12), 2.0
+        if improvement <= rtol * cost:
+            status = 0
+            break
+        r, jg, jx = linearise(g, x)
+    return BundleResult(g, x, cost, info, status, it)
+
+
+def _damped_step(hgg: FloatArray, hgx: FloatArray, hxx: FloatArray, bg: FloatArray,
+                 bx: FloatArray, mu: float) -> tuple[FloatArray, FloatArray]:
+    """The LM step (Marquardt scaling) through the Schur complement of the frame blocks."""
+    dgg = hgg + mu * np.diag(np.diag(hgg))
+    dxx = hxx + mu * np.einsum("fii->fi", hxx)[:, :, None] * np.eye(hxx.shape[1])
+    inv_hxg = np.linalg.solve(dxx, np.swapaxes(hgx, 1, 2))  # (F, P, G)
+    inv_bx = np.linalg.solve(dxx, bx[:, :, None])[:, :, 0]  # (F, P)
+    schur = dgg - np.einsum("fij,fjk->ik", hgx, inv_hxg)
+    rhs = bg - np.einsum("fij,fj->i", hgx, inv_bx)
+    dg = -np.linalg.solve(schur, rhs)
+    dx = -(inv_bx + np.einsum("fpg,g->fp", inv_hxg, dg))
+    return dg, dx
