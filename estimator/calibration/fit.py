@@ -34,9 +34,9 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
     every = geometry(rig)
     live = [sid for n, sid in enumerate(every.sensor_ids)
             if np.any(measurements(rig, rec, every, iron).usable[:, n])]
-    if 3 * len(live) <= 3 * every.n_fingers:
+    if len(live) < every.n_fingers:
         raise InputError(rec.source, f"only {len(live)} sensors gave readings "
-                         f"({', '.join(live) or 'none'}); at least {every.n_fingers + 1} are needed")
+                         f"({', '.join(live) or 'none'}); at least {every.n_fingers} are needed")
     geom = geometry(rig, sensors=live)  # a dead sensor is left out
     meas = measurements(rig, rec, geom, iron)
     n = rec.n_frames

@@ -39,6 +39,7 @@ class Priors:
     mcp_m: float = 0.0003
     bone_m: float = 0.0003
     magnet_m: float = 0.001
+    background_ut: float = np.inf  # µT, around the rest phase's estimate; none by default
     pip_rad: float = np.radians(8.0)
     abd_rad: float = np.radians(5.0)
 
@@ -89,13 +90,14 @@ def self_calibrate(geom: Geometry, readings: FloatArray, usable: NDArray[np.bool
     problem = _Problem(geom, readings, usable, noise_ut, model)
     k = geom.n_fingers
     n_glob = 4 + 8 * k
-    global_sd = np.concatenate([[priors.gain], np.full(3, np.inf), np.full(3 * k, priors.mcp_m),
+    global_sd = np.concatenate([[priors.gain], np.full(3, priors.background_ut),
+                                np.full(3 * k, priors.mcp_m),
                                 np.full(3 * k, priors.bone_m), np.full(2 * k, priors.magnet_m)])
     state_sd = np.tile([np.inf, priors.pip_rad, priors.abd_rad], k)
     g0 = np.concatenate([[0.0], initial_background_h, np.zeros(n_glob - 4)])
     x0 = initial_states.reshape(initial_states.shape[0], -1)
     fit = solve_bundle(problem.residuals, problem.linearise, g0, x0, geom.lower.ravel(),
-                       geom.upper.ravel(), GaussianPriors(np.zeros(n_glob), global_sd, state_sd))
+                       geom.upper.ravel(), GaussianPriors(g0.copy(), global_sd, state_sd))
     corr = problem.correction(fit.globals)
     r = problem.residuals(fit.globals, fit.states) * noise_ut
     residual = float(np.sqrt(np.sum(r ** 2) / max(int(problem.mask.sum()), 1)))
