@@ -34,6 +34,7 @@ pytest: install
 bench: install
 	$(BIN)/python bench/speed.py
 	$(BIN)/python bench/thesis_tables.py
+	$(BIN)/python bench/pipeline.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info estimator/_core.c estimator/*.so
