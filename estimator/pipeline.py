@@ -17,6 +17,7 @@ from estimator.io.recording import Recording
 from estimator.model import Geometry, compiled_model, geometry, predict_readings
 from estimator.rig import Rig
 from estimator.solver import EstimateOptions, EstimateResult, estimate_sequence
+from estimator.solver.noise import estimate_noise
 from estimator.solver.sequence import Progress
 from estimator.uniform import (
     BackgroundMode,
@@ -120,20 +121,33 @@ def _with_estimated_field(geom: Geometry, model: _core.Model, t: FloatArray, y: 
     """Estimate with the uniform field estimated; with `compare`, keep the static background
     (the fit's, or none) unless it leaves TURNING_RESIDUAL_RATIO times the residual. A still
     hand's rest background is known better than a field estimated along with the poses, which
-    also soaks up calibration errors."""
+    also soaks up calibration errors. The static pass runs first: when its residual is already
+    below that ratio times what noise alone leaves with the field estimated, the other two
+    passes cannot win and are skipped."""
     fingers = list(geom.fingers)
+    kept = "the fit's rest background" if fit else "no background removed"
+    static = None
+    r_static = np.inf
+    if compare:
+        static = estimate_sequence(model, fingers, t, y, mask.astype(np.uint8), options, progress)
+        r_static = float(np.nanmean(static.residual_ut))
+        m, p = 3 * geom.n_sensors, 3 * geom.n_fingers
+        sigma = options.noise_ut or estimate_noise(y, mask)
+        floor = sigma * np.sqrt((m - p - 3) / m)
+        if r_static <= TURNING_RESIDUAL_RATIO * floor:
+            if progress is not None:
+                progress(2 * len(t))  # the skipped passes' share
+            return static, "static", (f"no IMU; the hand kept still: {kept} leaves "
+                                      f"{r_static:.2f} µT, near the noise ({sigma:.2f} µT)")
     field = _estimated_field(geom, model, t, y, mask, options, progress)
     estimated = estimate_sequence(model, fingers, t, y - field @ uniform_basis(geom).T,
                                   mask.astype(np.uint8), options, progress)
-    if not compare:
+    if static is None:
         return estimated, "estimated", reason
-    static = estimate_sequence(model, fingers, t, y, mask.astype(np.uint8), options, progress)
-    r_static = float(np.nanmean(static.residual_ut))
     r_est = float(np.nanmean(estimated.residual_ut))
     if r_static > TURNING_RESIDUAL_RATIO * r_est:
         return estimated, "estimated", (f"{reason}; the field turned (residual {r_est:.2f} µT "
                                         f"against {r_static:.2f} µT with the rest background)")
-    kept = "the fit's rest background" if fit else "no background removed"
     return static, "static", (f"no IMU; the hand kept still: {kept} explains the readings as "
                               f"well as an estimated field ({r_static:.2f} against "
                               f"{r_est:.2f} µT)")

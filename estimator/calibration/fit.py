@@ -74,8 +74,9 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
         sensor_bg = {sid: every.sensor_rotations[i].T @ background_h
                      for i, sid in enumerate(every.sensor_ids)}
         sensor_bg.update({sid: per_sensor_bg[i] for i, sid in enumerate(geom.sensor_ids)})
-        return FitCalibration(1.0, background_h, sensor_bg, {}, None,
-                              common, "thesis", scales)
+        return FitCalibration(1.0, background_h, sensor_bg, {},
+                              _world_field(rec, segments.rest, background_h), common, "thesis",
+                              scales)
     used = np.unique(np.linspace(0, n - 1, min(n, MAX_FRAMES)).astype(int))
     cal = self_calibrate(geom, meas.y[used], meas.usable[used], np.nan_to_num(guess.states[used]),
                          background_h, noise, priors or Priors())
@@ -86,10 +87,7 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
     fixed = cal.correction.apply(geom)
     sensor_bg = {sid: every.sensor_rotations[i].T @ cal.correction.background_h
                  for i, sid in enumerate(every.sensor_ids)}
-    world = None
-    if rec.quaternions is not None and np.all(np.isfinite(rec.quaternions[a:b])):
-        q = rec.quaternions[a:b]
-        world = Rotation.from_quat(q[:, [1, 2, 3, 0]]).apply(cal.correction.background_h).mean(axis=0)
+    world = _world_field(rec, segments.rest, cal.correction.background_h)
     fingers = {name: Finger(name, _triple(fixed.mcp[i]), _triple(fixed.bones[i]),
                             _triple(fixed.magnet_offset[i]))
                for i, name in enumerate(geom.fingers)}
@@ -100,6 +98,17 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
              }
     return FitCalibration(cal.correction.gain, cal.correction.background_h, sensor_bg,
                           fingers, world, extra)
+
+
+def _world_field(rec: Recording, rest: tuple[int, int],
+                 background_h: FloatArray) -> FloatArray | None:
+    """The background in the world frame (µT) from the rest phase's quaternions, if any."""
+    a, b = rest
+    if rec.quaternions is None or not np.all(np.isfinite(rec.quaternions[a:b])):
+        return None
+    q = rec.quaternions[a:b]
+    world: FloatArray = Rotation.from_quat(q[:, [1, 2, 3, 0]]).apply(background_h).mean(axis=0)
+    return world
 
 
 def _thesis_scales(geom: Geometry, y: FloatArray, usable: NDArray[np.bool_],
