@@ -87,11 +87,17 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
     fixed = cal.correction.apply(geom)
     sensor_bg = {sid: every.sensor_rotations[i].T @ cal.correction.background_h
                  for i, sid in enumerate(every.sensor_ids)}
+    if geom.n_fingers > 1:
+        # several magnets: anchor the open hand, whose model error adds up over the fingers,
+        # with each sensor's own rest reading (bench/pipeline.py 4/8: 6.8° → 4.1°)
+        open_fit = predict_readings(fixed, np.zeros((geom.n_fingers, 3)))
+        sensor_bg.update({sid: rest[i] - open_fit[i] for i, sid in enumerate(geom.sensor_ids)})
     world = _world_field(rec, segments.rest, cal.correction.background_h)
     fingers = {name: Finger(name, _triple(fixed.mcp[i]), _triple(fixed.bones[i]),
                             _triple(fixed.magnet_offset[i]))
                for i, name in enumerate(geom.fingers)}
     extra = {**common, "residual_uT": round(cal.residual_ut, 4),
+             "sensor_background": "rest" if geom.n_fingers > 1 else "uniform",
              "identifiability": {k: {"value": round(float(v), 4), "sd": round(float(s), 4),
                                      "prior_sd": None if not np.isfinite(p) else round(float(p), 4)}
                                  for k, (v, s, p) in cal.parameters.items()},

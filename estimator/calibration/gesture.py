@@ -13,6 +13,8 @@ fit.json keys (version 1):
 - "earth_field_world_uT" (only when the gesture had IMU quaternions): the same field in the world;
 - "sensors": {id: {"background_uT": [x, y, z], "scale": [x, y, z]}} — the background in each
   sensor's axes and (method "thesis" only) the factors applied to its background-free readings;
+- "sensor_background": "uniform" (R_nᵀ background_H: one finger) or "rest" (several fingers:
+  each sensor's rest reading minus the fitted model's open hand);
 - "fingers": {name: {"mcp_mm": [...], "bones_mm": [...], "magnet_offset_mm": [...]}} — the
   corrected hand dimensions and magnet mounting offsets (as in the rig file);
 - "identifiability": {parameter: {"value", "sd", "prior_sd"}}; "residual_uT";
@@ -196,7 +198,9 @@ def apply_fit_to_rig(rig: Rig, fit: FitCalibration) -> Rig:
 def background_readings(geom: Geometry, rec: Recording, fit: FitCalibration,
                         use_imu: bool = True) -> FloatArray:
     """Background (F, N, 3) µT in sensor axes: the world field turned into the hand frame by
-    the IMU where the recording and the fit have quaternions, else the static background."""
+    the IMU where the recording and the fit have quaternions, else the static background.
+    A sensor's static background beyond the uniform field (a rest-anchored fit) is kept as a
+    constant offset in its axes under the IMU too."""
     static = np.array([fit.sensor_background_ut[sid] for sid in geom.sensor_ids])
     if not use_imu or rec.quaternions is None or fit.earth_field_world_ut is None:
         return np.broadcast_to(static, (rec.n_frames, *static.shape)).copy()
@@ -205,5 +209,6 @@ def background_readings(geom: Geometry, rec: Recording, fit: FitCalibration,
     field_h = np.tile(fit.background_h_ut, (rec.n_frames, 1))
     # B_H = R(q)ᵀ B_W: the inverse rotation of the world field
     field_h[good] = Rotation.from_quat(q[good][:, [1, 2, 3, 0]]).inv().apply(fit.earth_field_world_ut)
-    out: FloatArray = np.einsum("nji,fj->fni", geom.sensor_rotations, field_h)
+    uniform = np.einsum("nji,j->ni", geom.sensor_rotations, fit.background_h_ut)
+    out: FloatArray = np.einsum("nji,fj->fni", geom.sensor_rotations, field_h) + (static - uniform)
     return out
