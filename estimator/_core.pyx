@@ -278,6 +278,8 @@ cdef class Model:
         cdef double fac[3]
         cdef double cp = cos(x[2]), sp = sin(x[2])
         cdef double l, oa, ol, od
+        cdef double d3[3]
+        cdef double n3[3]
         cdef int i, j
         th[0] = x[0]
         th[1] = x[0] + x[1]
@@ -311,18 +313,23 @@ cdef class Model:
         oa = self.moff[k][0]
         ol = self.moff[k][1]
         od = self.moff[k][2]
-        T[0] += oa * cp * c[2] - ol * sp + od * cp * s[2]
-        T[1] += oa * sp * c[2] + ol * cp + od * sp * s[2]
-        T[2] += -oa * s[2] + od * c[2]
+        d3[0] = cp * c[2]
+        d3[1] = sp * c[2]
+        d3[2] = -s[2]
+        n3[0] = cp * s[2]
+        n3[1] = sp * s[2]
+        n3[2] = c[2]
+        T[0] += oa * d3[0] - ol * sp + od * n3[0]
+        T[1] += oa * d3[1] + ol * cp + od * n3[1]
+        T[2] += oa * d3[2] + od * n3[2]
         if dT != NULL:
             for i in range(3):
-                # ∂/∂Θ3 of the offset = od d3 − oa n3
-                l = (od * (cp * c[2] if i == 0 else (sp * c[2] if i == 1 else -s[2]))
-                     - oa * (cp * s[2] if i == 0 else (sp * s[2] if i == 1 else c[2])))
+                l = od * d3[i] - oa * n3[i]  # ∂/∂Θ3 of the offset
                 dT[3 * i] += l
                 dT[3 * i + 1] += fac[2] * l
-            dT[2] += -oa * sp * c[2] - ol * cp - od * sp * s[2]
-            dT[5] += oa * cp * c[2] - ol * sp + od * cp * s[2]
+            # ∂/∂φ: ∂d3 = (−d3_y, d3_x, 0), ∂lateral = (−cφ, −sφ, 0), ∂n3 = (−n3_y, n3_x, 0)
+            dT[2] += -oa * d3[1] - ol * cp - od * n3[1]
+            dT[5] += oa * d3[0] - ol * sp + od * n3[0]
         u[0] = self.polarity * cp * c[2]
         u[1] = self.polarity * sp * c[2]
         u[2] = -self.polarity * s[2]
