@@ -133,6 +133,12 @@ def predict_readings(geom: Geometry, states: ArrayLike,
     return readings
 
 
+def uniform_basis(geom: Geometry) -> FloatArray:
+    """U (3N, 3): the readings of a uniform field b (hand frame) at every sensor are U · b."""
+    basis: FloatArray = np.concatenate([r.T for r in geom.sensor_rotations], axis=0)
+    return basis
+
+
 def compiled_model(geom: Geometry, model: FieldModel = "cylinder") -> _core.Model:
     """The Cython model for this geometry: readings, Jacobian and the bounded solver."""
     if model not in FIELD_MODELS:

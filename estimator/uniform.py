@@ -24,19 +24,15 @@ from numpy.typing import NDArray
 from estimator.calibration.gesture import FitCalibration
 from estimator.errors import InputError
 from estimator.io.recording import Recording
-from estimator.model import Geometry
+from estimator.model import Geometry, uniform_basis
 
 FloatArray = NDArray[np.float64]
 BackgroundMode = Literal["auto", "imu", "estimated", "static"]
 BACKGROUND_MODES: tuple[BackgroundMode, ...] = ("auto", "imu", "estimated", "static")
+__all__ = ["BACKGROUND_MODES", "BackgroundMode", "complement", "fit_field", "overdetermined",
+           "resolve_mode", "smooth_field", "uniform_basis"]
 #: Standard deviation (s) of the Gaussian that smooths the estimated field over time.
 SMOOTHING_S = 0.25
-
-
-def uniform_basis(geom: Geometry) -> FloatArray:
-    """U (3N, 3): the readings of a uniform field b (hand frame) are U · b."""
-    basis: FloatArray = np.concatenate([r.T for r in geom.sensor_rotations], axis=0)
-    return basis
 
 
 def complement(geom: Geometry) -> FloatArray:

@@ -11,8 +11,8 @@ from estimator.calibration.iron import IronCalibration
 from estimator.calibration.selfcal import Priors, self_calibrate
 from estimator.errors import InputError
 from estimator.io.recording import Recording
-from estimator.model import Geometry, compiled_model, geometry, predict_readings
-from estimator.pipeline import measurements
+from estimator.model import Geometry, compiled_model, geometry, predict_readings, uniform_basis
+from estimator.pipeline import Measurements, measurements
 from estimator.rig import Finger, Rig
 from estimator.solver import EstimateOptions, estimate_sequence
 from estimator.solver.noise import estimate_noise
@@ -32,13 +32,14 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
     if method not in FIT_METHODS:
         raise InputError("--method", f"unknown fit method '{method}' (selfcal or thesis)")
     every = geometry(rig)
-    live = [sid for n, sid in enumerate(every.sensor_ids)
-            if np.any(measurements(rig, rec, every, iron).usable[:, n])]
+    all_meas = measurements(rig, rec, every, iron)
+    alive = np.flatnonzero(np.any(all_meas.usable, axis=(0, 2)))
+    live = [every.sensor_ids[n] for n in alive]
     if len(live) < every.n_fingers:
         raise InputError(rec.source, f"only {len(live)} sensors gave readings "
                          f"({', '.join(live) or 'none'}); at least {every.n_fingers} are needed")
     geom = geometry(rig, sensors=live)  # a dead sensor is left out
-    meas = measurements(rig, rec, geom, iron)
+    meas = Measurements(all_meas.y[:, alive], all_meas.usable[:, alive])
     n = rec.n_frames
     segments = segment_gesture(rec.t, meas.y, meas.usable, rec.source)
     bends = [f for a, b in segments.bends for f in range(a, b)]
@@ -71,8 +72,7 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
         common["missing_sensors"] = dead
     if method == "thesis":
         scales = _thesis_scales(geom, y.reshape(meas.y.shape), meas.usable, guess.states)
-        sensor_bg = {sid: every.sensor_rotations[i].T @ background_h
-                     for i, sid in enumerate(every.sensor_ids)}
+        sensor_bg = _uniform_backgrounds(every, background_h)
         sensor_bg.update({sid: per_sensor_bg[i] for i, sid in enumerate(geom.sensor_ids)})
         return FitCalibration(1.0, background_h, sensor_bg, {},
                               _world_field(rec, segments.rest, background_h), common, "thesis",
@@ -85,8 +85,7 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
                          f"{cal.residual_ut:.2f} µT against noise {noise:.2f} µT): wrong "
                          f"fingers moved, or the PIP joints bent")
     fixed = cal.correction.apply(geom)
-    sensor_bg = {sid: every.sensor_rotations[i].T @ cal.correction.background_h
-                 for i, sid in enumerate(every.sensor_ids)}
+    sensor_bg = _uniform_backgrounds(every, cal.correction.background_h)
     if geom.n_fingers > 1:
         # several magnets: anchor the open hand, whose model error adds up over the fingers,
         # with each sensor's own rest reading (bench/pipeline.py 4/8: 6.8° → 4.1°)
@@ -104,6 +103,12 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
              }
     return FitCalibration(cal.correction.gain, cal.correction.background_h, sensor_bg,
                           fingers, world, extra)
+
+
+def _uniform_backgrounds(geom: Geometry, background_h: FloatArray) -> dict[str, FloatArray]:
+    """A uniform field (3,) µT in the hand frame as each sensor reads it."""
+    readings = (uniform_basis(geom) @ background_h).reshape(geom.n_sensors, 3)
+    return {sid: readings[i] for i, sid in enumerate(geom.sensor_ids)}
 
 
 def _world_field(rec: Recording, rest: tuple[int, int],

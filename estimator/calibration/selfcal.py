@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from estimator import _core
 from estimator.calibration.bundle import GaussianPriors, solve_bundle
-from estimator.model import FieldModel, Geometry, compiled_model
+from estimator.model import FieldModel, Geometry, compiled_model, uniform_basis
 
 FloatArray = NDArray[np.float64]
 
@@ -32,8 +32,8 @@ class Priors:
     Caliper values are off by up to ±3 mm, yet the defaults hold them at 0.3 mm and the
     magnet's offset at 1 mm: the gesture (MCP only, PIP straight) cannot tell the bones
     apart, and with realistic priors the free directions soaked up small model errors. Over
-    sample-real1 and five simulated gloves (bench/pipeline.py) σ = 2 mm / 3 mm gave 3.4° and
-    2.7° mean error, these values 1.35° and 1.7° (README, "Calibration")."""
+    sample-real1 and five simulated gloves (bench/pipeline.py) σ = 2 mm / 3 mm gave 2.2° and
+    3.0° mean error, these values 1.26° and 1.7° (README, "Calibration")."""
 
     gain: float = 0.05
     mcp_m: float = 0.0003
@@ -75,10 +75,6 @@ class SelfCalibration:
     status: int
     message: str
 
-    def identified(self, ratio: float = 0.5) -> list[str]:
-        """Parameters whose posterior sd is below `ratio` of the prior's (or that had none)."""
-        return [name for name, (_, sd, prior) in self.parameters.items()
-                if not np.isfinite(prior) or sd < ratio * prior]
 
 
 def self_calibrate(geom: Geometry, readings: FloatArray, usable: NDArray[np.bool_],
@@ -123,7 +119,7 @@ class _Problem:
         self.mask = usable.reshape(n_frames, m).astype(bool)
         self.weight = self.mask / noise_ut
         self.y = np.where(self.mask, readings.reshape(n_frames, m), 0.0)
-        self.basis = np.concatenate([r.T for r in geom.sensor_rotations], axis=0)  # (3N, 3)
+        self.basis = uniform_basis(geom)  # (3N, 3)
 
     def correction(self, g: FloatArray) -> RigCorrection:
         k = self.geom.n_fingers
@@ -135,16 +131,18 @@ class _Problem:
     def _model(self, g: FloatArray) -> _core.Model:
         return compiled_model(self.correction(g).apply(self.geom), self.model_kind)
 
-    def residuals(self, g: FloatArray, x: FloatArray) -> FloatArray:
-        magnets = self._model(g).predict(np.ascontiguousarray(x))
+    def _data(self, magnets: FloatArray, g: FloatArray) -> FloatArray:
         out: FloatArray = (self.y - magnets - self.basis @ g[1:4]) * self.weight
         return out
+
+    def residuals(self, g: FloatArray, x: FloatArray) -> FloatArray:
+        return self._data(self._model(g).predict(np.ascontiguousarray(x)), g)
 
     def linearise(self, g: FloatArray, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         model = self._model(g)
         xs = np.ascontiguousarray(x)
         magnets = model.predict(xs)
-        r = (self.y - magnets - self.basis @ g[1:4]) * self.weight
+        r = self._data(magnets, g)
         jg = np.empty((*r.shape, g.size))
         jg[:, :, 0] = -magnets / (1.0 + g[0])  # the field is linear in the gain
         jg[:, :, 1:4] = -self.basis
