@@ -35,7 +35,7 @@ from estimator.io.recording import Recording
 from estimator.pipeline import estimate_recording, usable_readings
 from estimator.rig import Rig
 from estimator.simulate import Simulation, SimulationOptions, make_motion, simulate
-from estimator.simulate.simulator import Orientation
+from estimator.simulate.simulator import Orientation, draw_glove
 from estimator.solver import EstimateOptions
 
 FloatArray = NDArray[np.float64]
@@ -84,7 +84,7 @@ def make_takes(scenario: Scenario, seed: int, test_seconds: float | None = None)
     opts = replace(GLOVE, seed=seed, imu=scenario.imu)
     figure8 = simulate(rig, make_motion("figure8", 50.0, 20.0),
                        replace(opts, orientation="figure8")).recording
-    measured = simulate(rig, make_motion("figure8", 50.0, 1.0), opts).measured_rig
+    measured = draw_glove(rig, opts).measured_rig
     iron, _ = fit_iron(figure8.raw, usable_readings(measured, figure8, figure8.sensor_ids),
                        figure8.sensor_ids, "ellipsoid", "figure8")
     gesture = simulate(rig, make_motion("gesture", 50.0, 14.0), opts).recording
@@ -99,15 +99,15 @@ def make_takes(scenario: Scenario, seed: int, test_seconds: float | None = None)
     return Takes(measured, iron, gesture, fit, thesis, test, error)
 
 
-def errors(glove: Takes, fit: FitCalibration | None, options: EstimateOptions) -> FloatArray:
-    """Absolute error (F, K, 3) degrees over MCP, PIP, ab/adduction; NaN where not estimated."""
+def errors(glove: Takes, fit: FitCalibration | None,
+           options: EstimateOptions) -> tuple[FloatArray, str]:
+    """Absolute error (F, K, 3) degrees over MCP, PIP, ab/adduction (NaN where not estimated),
+    and how the background field was handled."""
     sim = glove.test
     result = estimate_recording(glove.measured_rig, sim.recording, options, iron=glove.iron,
                                 fit=fit)
-    truth = sim.truth
-    estimate = result.poses().angles
-    err: FloatArray = np.abs(estimate - truth.angles)[:, :, [0, 1, 3]]
-    return err
+    err: FloatArray = np.abs(result.poses().angles - sim.truth.angles)[:, :, [0, 1, 3]]
+    return err, result.background
 
 
 Choice = tuple[str, Callable[[Takes], FitCalibration | None], EstimateOptions]
@@ -134,11 +134,14 @@ def main() -> None:
         for g, seed in zip(gloves, args.seeds, strict=True):
             if g.fit_error:
                 print(f"{scenario.name:18} seed {seed}: fit rejected: {g.fit_error}")
+        modes: set[str] = set()
         for label, pick, options in CHOICES:
-            errs = [errors(g, pick(g), options) for g in gloves if pick(g) is not None]
-            if not errs:
+            runs = [errors(g, pick(g), options) for g in gloves if pick(g) is not None]
+            if not runs:
                 continue
-            e = np.concatenate([x.reshape(-1, 3) for x in errs])
+            if not modes:  # the first choice: the default pipeline
+                modes = {mode for _, mode in runs}
+            e = np.concatenate([x.reshape(-1, 3) for x, _ in runs])
             frames = np.mean(np.isfinite(e[:, 0]))
             per = [f"{np.nanmean(e[:, j]):5.2f}/{np.nanpercentile(e[:, j], 95):5.2f}"
                    for j in range(3)]
@@ -146,9 +149,7 @@ def main() -> None:
             verdict = "ok" if mean <= scenario.target_deg and frames >= 0.99 else "MISSED"
             print(f"{scenario.name:18} {label:30} {mean:5.2f} {per[0]:>11} {per[1]:>11} "
                   f"{per[2]:>11} {100 * frames:6.1f}%  ≤{scenario.target_deg:g}° {verdict}")
-        modes = sorted({estimate_recording(g.measured_rig, g.test.recording, EstimateOptions(
-            prior="none"), iron=g.iron, fit=g.fit).background for g in gloves if g.fit})
-        print(f"{'':18} (background field: {', '.join(modes)}; "
+        print(f"{'':18} (background field: {', '.join(sorted(modes))}; "
               f"{time.perf_counter() - start:.0f} s for {len(gloves)} gloves)")
 
 

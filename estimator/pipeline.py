@@ -5,7 +5,7 @@ The entry point shared by the command line and the server.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -14,7 +14,7 @@ from estimator import _core
 from estimator.calibration.gesture import FitCalibration, apply_fit_to_rig, background_readings
 from estimator.calibration.iron import IronCalibration, apply_iron
 from estimator.io.recording import Recording
-from estimator.model import Geometry, compiled_model, geometry, predict_readings
+from estimator.model import Geometry, compiled_model, geometry, predict_readings, uniform_basis
 from estimator.rig import Rig
 from estimator.solver import EstimateOptions, EstimateResult, estimate_sequence
 from estimator.solver.noise import estimate_noise
@@ -25,7 +25,6 @@ from estimator.uniform import (
     fit_field,
     resolve_mode,
     smooth_field,
-    uniform_basis,
 )
 
 FloatArray = NDArray[np.float64]
@@ -129,10 +128,11 @@ def _with_estimated_field(geom: Geometry, model: _core.Model, t: FloatArray, y: 
     static = None
     r_static = np.inf
     if compare:
-        static = estimate_sequence(model, fingers, t, y, mask.astype(np.uint8), options, progress)
+        sigma = options.noise_ut or estimate_noise(y, mask)  # what the static pass would find
+        static = estimate_sequence(model, fingers, t, y, mask.astype(np.uint8),
+                                   replace(options, noise_ut=sigma), progress)
         r_static = float(np.nanmean(static.residual_ut))
         m, p = 3 * geom.n_sensors, 3 * geom.n_fingers
-        sigma = options.noise_ut or estimate_noise(y, mask)
         floor = sigma * np.sqrt((m - p - 3) / m)
         if r_static <= TURNING_RESIDUAL_RATIO * floor:
             if progress is not None:
