@@ -718,6 +718,10 @@ cdef class Tracker:
     cdef double P[MAXS * MAXS]
     cdef double t_last
     cdef public bint initialised
+    # a static pose prior N(pose_mu, diag(1 / pose_w)) per state, applied at every update
+    cdef double pose_mu[MAXP]
+    cdef double pose_w[MAXP]
+    cdef bint has_pose_prior
 
     def __init__(self, Model model, int prior, double noise_ut, double accel_psd,
                  double init_sigma, double init_rate_sigma, double reseed_chi, double reseed_gain,
@@ -738,6 +742,20 @@ cdef class Tracker:
         self.max_rate_sigma = max_rate_sigma
         self.reseed_floor_ut = 1.0
         self.initialised = False
+        self.has_pose_prior = False
+        memset(self.pose_w, 0, MAXP * sizeof(double))
+        memset(self.pose_mu, 0, MAXP * sizeof(double))
+
+    def set_pose_prior(self, double[::1] mean, double[::1] sd):
+        """A Gaussian prior on the states (3K,) rad, independent per state (sd = inf: none),
+        combined with the motion prior at every measurement update of the filter."""
+        cdef int i, p = 3 * self.model.n_fingers
+        self.has_pose_prior = False
+        for i in range(p):
+            self.pose_mu[i] = mean[i]
+            self.pose_w[i] = 1.0 / (sd[i] * sd[i]) if sd[i] > 0 and sd[i] < 1e300 else 0.0
+            if self.pose_w[i] > 0:
+                self.has_pose_prior = True
 
     cdef void reset_covariance(self) noexcept nogil:
         cdef int p = 3 * self.model.n_fingers, s = 2 * p, i
@@ -877,7 +895,12 @@ cdef class Tracker:
         cdef double xtrial[MAXP]
         cdef double Jtrial[MAXM * MAXP]
         cdef double* lam_ptr = NULL
-        cdef bint at_bound, have_prior
+        cdef double* mean_ptr = NULL
+        cdef double Lc[MAXP * MAXP]
+        cdef double mc[MAXP]
+        cdef double Lci[MAXP * MAXP]
+        cdef double rhs[MAXP]
+        cdef bint at_bound, have_prior, posed
         with nogil:
             for f in range(F):
                 nvalid = 0
@@ -885,6 +908,7 @@ cdef class Tracker:
                     nvalid += mask[f, r]
                 nv[f] = nvalid
                 have_prior = self.initialised and self.prior == 1
+                posed = False
                 # ---- prediction
                 if self.initialised:
                     dt = t[f] - self.t_last
@@ -948,7 +972,24 @@ cdef class Tracker:
                             if spd_inverse(D, Lam, p) != 0:
                                 have_prior = False
                         lam_ptr = Lam if have_prior else NULL
-                        code = self.model.solve(&y[f, 0], &mask[f, 0], x, inv_var, xbar,
+                        mean_ptr = xbar
+                        if have_prior and self.has_pose_prior:
+                            # motion prior × pose prior: information Lc, mean mc
+                            memcpy(Lc, Lam, p * p * sizeof(double))
+                            for i in range(p):
+                                Lc[i * p + i] += self.pose_w[i]
+                                rhs[i] = self.pose_w[i] * self.pose_mu[i]
+                                for j in range(p):
+                                    rhs[i] += Lam[i * p + j] * xbar[j]
+                            if spd_inverse(Lc, Lci, p) == 0:
+                                for i in range(p):
+                                    mc[i] = 0.0
+                                    for j in range(p):
+                                        mc[i] += Lci[i * p + j] * rhs[j]
+                                lam_ptr = Lc
+                                mean_ptr = mc
+                                posed = True
+                        code = self.model.solve(&y[f, 0], &mask[f, 0], x, inv_var, mean_ptr,
                                                 lam_ptr, self.max_iter, &dc, J)
                         # χ² test: the residual is more than noise can explain
                         dof = nvalid - p if nvalid > p else 1
@@ -970,6 +1011,8 @@ cdef class Tracker:
                         for i in range(p):
                             for j in range(p):
                                 Hinfo[i * p + j] = Lam[i * p + j]
+                                if i == j and posed:
+                                    Hinfo[i * p + j] += self.pose_w[i]
                                 for r in range(m):
                                     if mask[f, r]:
                                         Hinfo[i * p + j] += inv_var * J[r * p + i] * J[r * p + j]

@@ -8,7 +8,7 @@ from scipy.spatial.transform import Rotation
 
 from estimator.calibration.gesture import FitCalibration, segment_gesture
 from estimator.calibration.iron import IronCalibration
-from estimator.calibration.selfcal import Priors, self_calibrate
+from estimator.calibration.selfcal import Priors, default_priors, self_calibrate
 from estimator.errors import InputError
 from estimator.io.recording import Recording
 from estimator.model import Geometry, compiled_model, geometry, predict_readings, uniform_basis
@@ -79,7 +79,7 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
                               scales)
     used = np.unique(np.linspace(0, n - 1, min(n, MAX_FRAMES)).astype(int))
     cal = self_calibrate(geom, meas.y[used], meas.usable[used], np.nan_to_num(guess.states[used]),
-                         background_h, noise, priors or Priors())
+                         background_h, noise, priors or default_priors(geom.n_fingers))
     if cal.residual_ut > 5.0 * noise + 1.0:
         raise InputError(rec.source, f"the gesture does not fit the rig (residual "
                          f"{cal.residual_ut:.2f} µT against noise {noise:.2f} µT): wrong "
@@ -101,8 +101,10 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
                                      "prior_sd": None if not np.isfinite(p) else round(float(p), 4)}
                                  for k, (v, s, p) in cal.parameters.items()},
              }
+    positions = {sid: _triple(fixed.sensor_positions[i]) for i, sid in enumerate(geom.sensor_ids)
+                 if np.any(cal.correction.sensor_delta[i] != 0)}
     return FitCalibration(cal.correction.gain, cal.correction.background_h, sensor_bg,
-                          fingers, world, extra)
+                          fingers, world, extra, sensor_positions=positions)
 
 
 def _uniform_backgrounds(geom: Geometry, background_h: FloatArray) -> dict[str, FloatArray]:

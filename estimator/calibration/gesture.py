@@ -11,8 +11,9 @@ fit.json keys (version 1):
 - "gain": common factor on the magnets' field (effective remanence × sensor gain);
 - "background_H_uT": the uniform background (earth) field in the hand frame while still;
 - "earth_field_world_uT" (only when the gesture had IMU quaternions): the same field in the world;
-- "sensors": {id: {"background_uT": [x, y, z], "scale": [x, y, z]}} — the background in each
-  sensor's axes and (method "thesis" only) the factors applied to its background-free readings;
+- "sensors": {id: {"background_uT": [x, y, z], "scale": [x, y, z], "position_mm": [x, y, z]}}
+  — the background in each sensor's axes, (method "thesis" only) the factors applied to its
+  background-free readings, and (method "selfcal") its corrected position in the hand frame;
 - "sensor_background": "uniform" (R_nᵀ background_H: one finger) or "rest" (several fingers:
   each sensor's rest reading minus the fitted model's open hand);
 - "fingers": {name: {"mcp_mm": [...], "bones_mm": [...], "magnet_offset_mm": [...]}} — the
@@ -105,6 +106,7 @@ class FitCalibration:
     extra: dict[str, Any]
     method: str = "selfcal"
     sensor_scale: dict[str, FloatArray] = field(default_factory=dict)
+    sensor_positions: dict[str, tuple[float, float, float]] = field(default_factory=dict)  # m
 
     def to_dict(self) -> dict[str, Any]:
         sensors: dict[str, dict[str, list[float]]] = {
@@ -112,6 +114,8 @@ class FitCalibration:
             for sid, b in self.sensor_background_ut.items()}
         for sid, scale in self.sensor_scale.items():
             sensors[sid]["scale"] = [round(float(v), 6) for v in scale]
+        for sid, position in self.sensor_positions.items():
+            sensors[sid]["position_mm"] = _mm(position)
         out: dict[str, Any] = {"version": 1, "method": self.method, **self.extra,
                                "gain": round(self.gain, 6),
                                "background_H_uT": [round(float(v), 4) for v in self.background_h_ut],
@@ -145,6 +149,7 @@ def load_fit(path: str | Path, sensor_ids: list[str], fingers: list[str]) -> Fit
         raise InputError(source, "key 'sensors' must be an object with one entry per sensor")
     backgrounds: dict[str, FloatArray] = {}
     scales: dict[str, FloatArray] = {}
+    positions: dict[str, tuple[float, float, float]] = {}
     for sid in sensor_ids:
         entry = sensors_raw.get(sid)
         if not isinstance(entry, dict):
@@ -156,6 +161,12 @@ def load_fit(path: str | Path, sensor_ids: list[str], fingers: list[str]) -> Fit
             if np.any(scales[sid] <= 0.1) or np.any(scales[sid] >= 10):
                 raise InputError(source, f"key 'sensors.{sid}.scale' must hold factors "
                                  "between 0.1 and 10")
+        if "position_mm" in entry:
+            pos = number_array(entry["position_mm"], (3,), f"sensors.{sid}.position_mm", source)
+            if np.any(np.abs(pos) > 500):
+                raise InputError(source, f"key 'sensors.{sid}.position_mm' must be within "
+                                 "±500 mm")
+            positions[sid] = (pos[0] / 1e3, pos[1] / 1e3, pos[2] / 1e3)
     fingers_raw = data.get("fingers", {})
     if not isinstance(fingers_raw, dict):
         raise InputError(source, "key 'fingers' must be an object")
@@ -184,15 +195,19 @@ def load_fit(path: str | Path, sensor_ids: list[str], fingers: list[str]) -> Fit
     method = data.get("method", "selfcal")
     if method not in ("selfcal", "thesis"):
         raise InputError(source, f"key 'method' must be 'selfcal' or 'thesis', not {method!r}")
-    return FitCalibration(float(gain), background, backgrounds, dims, world, {}, method, scales)
+    return FitCalibration(float(gain), background, backgrounds, dims, world, {}, method, scales,
+                          positions)
 
 
 def apply_fit_to_rig(rig: Rig, fit: FitCalibration) -> Rig:
-    """The rig with the fitted hand dimensions and the gain folded into the remanence."""
+    """The rig with the fitted hand dimensions and sensor positions, and the gain folded
+    into the remanence."""
     fingers = dict(rig.fingers)
     fingers.update({name: f for name, f in fit.fingers.items() if name in fingers})
     magnet = replace(rig.magnet, remanence=rig.magnet.remanence * fit.gain)
-    return replace(rig, fingers=fingers, magnet=magnet)
+    sensors = tuple(replace(s, position=fit.sensor_positions.get(s.id, s.position))
+                    for s in rig.sensors)
+    return replace(rig, fingers=fingers, magnet=magnet, sensors=sensors)
 
 
 def background_readings(geom: Geometry, rec: Recording, fit: FitCalibration,

@@ -33,32 +33,46 @@ class Priors:
     magnet's offset at 1 mm: the gesture (MCP only, PIP straight) cannot tell the bones
     apart, and with realistic priors the free directions soaked up small model errors. Over
     sample-real1 and five simulated gloves (bench/pipeline.py) σ = 2 mm / 3 mm gave 2.2° and
-    3.0° mean error, these values 1.26° and 1.7° (README, "Calibration")."""
+    3.0° mean error, these values 1.26° and 1.7° (README, "Calibration").
+
+    The sensor positions (±0.5 mm off on the bracket) matter most with several magnets: on
+    4 fingers / 8 sensors the true rig with the bracket's caliper positions gave 6.6° against
+    1.2° with the true ones. `default_priors` frees them (σ 0.3 mm) only then: one magnet's
+    gesture is a single path past the sensors, too little to place them (sample-real1 went
+    1.26° → 1.67°)."""
 
     gain: float = 0.05
     mcp_m: float = 0.0003
     bone_m: float = 0.0003
     magnet_m: float = 0.001
     background_ut: float = np.inf  # µT, around the rest phase's estimate; none by default
+    sensor_m: float = 0.0003  # 0: sensor positions held at the rig's values
     pip_rad: float = np.radians(8.0)
     abd_rad: float = np.radians(5.0)
+
+
+def default_priors(n_fingers: int) -> Priors:
+    """The defaults, with the sensor positions held at the rig's values for one finger."""
+    return Priors() if n_fingers > 1 else replace(Priors(), sensor_m=0.0)
 
 
 @dataclass(frozen=True)
 class RigCorrection:
     """gain: multiplies the magnets' field; background_h (3,) µT: uniform field in the hand
     frame; mcp_delta, bone_delta, offset_delta (K, 3) m: added to the caliper values and to the
-    magnets' mounting offsets."""
+    magnets' mounting offsets; sensor_delta (N, 3) m: added to the sensor positions."""
 
     gain: float
     background_h: FloatArray
     mcp_delta: FloatArray
     bone_delta: FloatArray
     offset_delta: FloatArray
+    sensor_delta: FloatArray
 
     def apply(self, geom: Geometry) -> Geometry:
         return replace(geom, mcp=geom.mcp + self.mcp_delta, bones=geom.bones + self.bone_delta,
                        magnet_offset=geom.magnet_offset + self.offset_delta,
+                       sensor_positions=geom.sensor_positions + self.sensor_delta,
                        remanence=geom.remanence * self.gain)
 
 
@@ -83,12 +97,15 @@ def self_calibrate(geom: Geometry, readings: FloatArray, usable: NDArray[np.bool
                    model: FieldModel = "cylinder") -> SelfCalibration:
     """Bundle adjustment. readings (F, N, 3) µT in sensor axes (iron-calibrated), usable
     (F, N, 3); initial_states (F, K, 3) rad; initial_background_h (3,) µT."""
-    problem = _Problem(geom, readings, usable, noise_ut, model)
+    fit_sensors = priors.sensor_m > 0
+    problem = _Problem(geom, readings, usable, noise_ut, model, fit_sensors)
     k = geom.n_fingers
-    n_glob = 4 + 8 * k
+    n_sensor = 3 * geom.n_sensors if fit_sensors else 0
+    n_glob = 4 + 8 * k + n_sensor
     global_sd = np.concatenate([[priors.gain], np.full(3, priors.background_ut),
                                 np.full(3 * k, priors.mcp_m),
-                                np.full(3 * k, priors.bone_m), np.full(2 * k, priors.magnet_m)])
+                                np.full(3 * k, priors.bone_m), np.full(2 * k, priors.magnet_m),
+                                np.full(n_sensor, priors.sensor_m)])
     state_sd = np.tile([np.inf, priors.pip_rad, priors.abd_rad], k)
     g0 = np.concatenate([[0.0], initial_background_h, np.zeros(n_glob - 4)])
     x0 = initial_states.reshape(initial_states.shape[0], -1)
@@ -110,11 +127,12 @@ class _Problem:
     """Per-frame residuals (data over σ, masked) and their Jacobians on the compiled model.
 
     Globals: gain − 1, background (3), MCP deltas (3K), bone deltas (3K), magnet offsets
-    across the bone (lateral, dorsal; 2K). States: each frame's finger states (3K)."""
+    across the bone (lateral, dorsal; 2K), with fit_sensors the sensor position deltas (3N).
+    States: each frame's finger states (3K)."""
 
     def __init__(self, geom: Geometry, readings: FloatArray, usable: NDArray[np.bool_],
-                 noise_ut: float, model: FieldModel) -> None:
-        self.geom, self.model_kind = geom, model
+                 noise_ut: float, model: FieldModel, fit_sensors: bool) -> None:
+        self.geom, self.model_kind, self.fit_sensors = geom, model, fit_sensors
         n_frames, m = readings.shape[0], 3 * geom.n_sensors
         self.mask = usable.reshape(n_frames, m).astype(bool)
         self.weight = self.mask / noise_ut
@@ -124,9 +142,11 @@ class _Problem:
     def correction(self, g: FloatArray) -> RigCorrection:
         k = self.geom.n_fingers
         offset = np.zeros((k, 3))
-        offset[:, 1:] = g[4 + 6 * k:].reshape(k, 2)
+        offset[:, 1:] = g[4 + 6 * k:4 + 8 * k].reshape(k, 2)
         return RigCorrection(1.0 + g[0], g[1:4], g[4:4 + 3 * k].reshape(k, 3),
-                             g[4 + 3 * k:4 + 6 * k].reshape(k, 3), offset)
+                             g[4 + 3 * k:4 + 6 * k].reshape(k, 3), offset,
+                             g[4 + 8 * k:].reshape(-1, 3) if self.fit_sensors
+                             else np.zeros((self.geom.n_sensors, 3)))
 
     def _model(self, g: FloatArray) -> _core.Model:
         return compiled_model(self.correction(g).apply(self.geom), self.model_kind)
@@ -161,12 +181,13 @@ def _report(g: FloatArray, sd: FloatArray, prior: FloatArray,
             geom: Geometry) -> dict[str, tuple[float, float, float]]:
     """Every global as (estimate, posterior sd, prior sd) in display units (gain: 1,
     background: µT, lengths: mm)."""
-    k = geom.n_fingers
     names = ["gain"] + [f"background_{a}_uT" for a in "xyz"]
     names += [f"{f}_mcp_{a}_mm" for f in geom.fingers for a in "xyz"]
     names += [f"{f}_{b}_mm" for f in geom.fingers for b in ("proximal", "middle", "distal")]
     names += [f"{f}_magnet_{side}_mm" for f in geom.fingers for side in ("lateral", "dorsal")]
-    scale = np.concatenate([[1.0, 1.0, 1.0, 1.0], np.full(8 * k, 1e3)])
+    if g.size > len(names):
+        names += [f"{s}_position_{a}_mm" for s in geom.sensor_ids for a in "xyz"]
+    scale = np.concatenate([[1.0, 1.0, 1.0, 1.0], np.full(g.size - 4, 1e3)])
     value = g + np.concatenate([[1.0], np.zeros(g.size - 1)])
     return {name: (float(value[i] * scale[i]), float(sd[i] * scale[i]), float(prior[i] * scale[i]))
             for i, name in enumerate(names)}

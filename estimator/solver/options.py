@@ -44,6 +44,11 @@ class EstimateOptions:
     (estimator.solver.repair).
     max_sigma_deg, max_rate_sigma_dps: caps on the filter's standard deviations (see
     Tracker.condition_state).
+    abd_prior_deg (filter and smoother): σ of a Gaussian prior on every finger's ab/adduction
+    around 0°, applied with the motion prior at each update; None for none. Four magnets seen
+    by four sensors leave branches that trade one finger's flexion for the neighbours'
+    ab/adduction near its ±30° bounds; 15° rules those out (bench/pipeline.py 4/4: 6.6° →
+    3.9°) and shifts a well-measured angle by a fraction of a degree.
     """
 
     model: Literal["cylinder", "dipole"] = "cylinder"
@@ -59,6 +64,7 @@ class EstimateOptions:
     reseed_gain: float = 0.25
     reseed_floor_ut: float = 1.0
     repair: bool = True
+    abd_prior_deg: float | None = 15.0
     max_iter: int = 100
     block: int = 1000
     lookahead: int = 150
@@ -78,9 +84,18 @@ class EstimateOptions:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise InputError(source, f"option {name} must be a positive number, not {value}")
+        if self.abd_prior_deg is not None and not (math.isfinite(self.abd_prior_deg)
+                                                   and self.abd_prior_deg > 0):
+            raise InputError(source, "option abd_prior_deg must be a positive number of "
+                             f"degrees, not {self.abd_prior_deg}")
         if self.max_iter < 1 or self.block < 1 or self.lookahead < 0:
             raise InputError(source, "max_iter and block must be ≥ 1, lookahead ≥ 0")
         return self
+
+    def pose_prior_sd(self, n_fingers: int) -> NDArray[np.float64]:
+        """σ (3K,) rad of the static pose prior per state (inf where there is none)."""
+        abd = np.inf if self.abd_prior_deg is None else np.radians(self.abd_prior_deg)
+        return np.tile([np.inf, np.inf, abd], n_fingers)
 
     def seeds(self) -> NDArray[np.float64]:
         return np.ascontiguousarray(np.radians(np.array(self.seeds_deg, dtype=float)))

@@ -66,18 +66,21 @@ def flagged_segments(chi2: FloatArray, dof: FloatArray, window: int, z: float) -
 
 
 def _candidates(model: _core.Model, y: FloatArray, mask: Mask, current: FloatArray,
-                current_chi2: float, seeds: FloatArray, noise_ut: float, max_iter: int,
-                count: int) -> list[FloatArray]:
+                current_chi2: float, anchors: list[FloatArray], seeds: FloatArray,
+                noise_ut: float, max_iter: int, count: int) -> list[FloatArray]:
     """Distinct per-frame minima that fit the frame better than the current state, best
-    first, other than the current branch."""
+    first, other than the current branch. Starts: every finger at each seed; one finger at a
+    seed with the others as now, or as in each anchor (the open hand, the segment's edges: a
+    single finger moving while the rest hold still)."""
     k = model.n_fingers
     starts = [current.copy()]
     starts += [np.tile(seed, k) for seed in seeds]
     for finger in range(k if k > 1 else 0):
-        for seed in seeds:
-            s = current.copy()
-            s[3 * finger:3 * finger + 3] = seed
-            starts.append(s)
+        for base in [current, *anchors]:
+            for seed in seeds:
+                s = base.copy()
+                s[3 * finger:3 * finger + 3] = seed
+                starts.append(s)
     solved: list[tuple[float, FloatArray]] = []
     for x0 in starts:
         x, _, chi2 = model.solve_frame(y, mask, np.ascontiguousarray(x0), noise_ut, max_iter)
@@ -104,52 +107,63 @@ def _track_from(tracker: _core.Tracker, x: FloatArray, y: FloatArray, mask: Mask
     return states
 
 
+@dataclass(frozen=True)
+class _Costs:
+    """What a track is scored with: the noise σ (µT), the variance of a second difference of
+    the angles under the constant-velocity model, ≈ ⅔ q dt³ (roughness_var), and the static
+    pose prior's weights 1/σ² (3K,) around pose_mean (0 where there is none)."""
+
+    noise_ut: float
+    roughness_var: float
+    pose_mean: FloatArray
+    pose_w: FloatArray
+
+
 def _objective(model: _core.Model, states: FloatArray, y: FloatArray, mask: Mask,
-               noise_ut: float, roughness_var: float, joint: int) -> tuple[float, float]:
-    """(χ² of the data, that plus the motion prior's cost of the track): under the constant-velocity
-    model a second difference of the angles has variance ≈ ⅔ q dt³ (roughness_var). The
-    differences around frame `joint`, where a candidate's two half-tracks meet, are left out
-    (for every track alike)."""
+               costs: _Costs, joint: int) -> tuple[float, float]:
+    """(χ² of the data, that plus the priors' cost of the track). The second differences
+    around frame `joint`, where a candidate's two half-tracks meet, are left out (for every
+    track alike)."""
     predicted = model.predict(np.ascontiguousarray(states))
-    data = float(np.sum(np.where(mask.astype(bool), y - predicted, 0.0) ** 2)) / noise_ut ** 2
+    data = float(np.sum(np.where(mask.astype(bool), y - predicted, 0.0) ** 2)) / costs.noise_ut ** 2
     d2 = np.sum(np.diff(states, n=2, axis=0) ** 2, axis=1)
     d2[max(0, joint - 2):joint + 1] = 0.0
-    return data, data + float(np.sum(d2)) / roughness_var
+    pose = float(np.sum(costs.pose_w * (states - costs.pose_mean) ** 2))
+    return data, data + float(np.sum(d2)) / costs.roughness_var + pose
 
 
 def _objective_on(model: _core.Model, states: FloatArray, y: FloatArray, mask: Mask,
-                  span: tuple[int, int], joint: int, noise_ut: float,
-                  roughness_var: float) -> tuple[float, float]:
+                  span: tuple[int, int], joint: int, costs: _Costs) -> tuple[float, float]:
     """_objective of states (F, 3K) over frames span = [lo, hi), joint given as a frame index."""
     lo, hi = span
-    return _objective(model, states[lo:hi], y[lo:hi], mask[lo:hi], noise_ut, roughness_var,
-                      joint - lo)
+    return _objective(model, states[lo:hi], y[lo:hi], mask[lo:hi], costs, joint - lo)
 
 
 def _better(model: _core.Model, tracker: _core.Tracker, x: FloatArray, m: int,
             span: tuple[int, int], current: tuple[float, float], t: FloatArray, y: FloatArray,
-            mask: Mask, init_cov: FloatArray, roughness_var: float, settings: RepairSettings
+            mask: Mask, init_cov: FloatArray, costs: _Costs, settings: RepairSettings
             ) -> tuple[FloatArray, float] | None:
     """The candidate x at frame m tracked over span [lo, hi) — forward from m and backward
     from m, each smoothed — with its objective, when it beats the current states' objective
     there (`current`): a better fit to the data by a clear margin, and more probable as a whole."""
     lo, hi = span
-    noise = tracker.noise_ut
     forward = _track_from(tracker, x, y[m:hi], mask[m:hi], t[m:hi], init_cov)
     rev = slice(m, lo - 1 if lo > 0 else None, -1)
     backward = _track_from(tracker, x, np.ascontiguousarray(y[rev]), np.ascontiguousarray(mask[rev]),
                            np.ascontiguousarray(-t[rev]), init_cov)
     track = np.concatenate([backward[:0:-1], forward])
-    data, total = _objective(model, track, y[lo:hi], mask[lo:hi], noise, roughness_var, m - lo)
+    data, total = _objective(model, track, y[lo:hi], mask[lo:hi], costs, m - lo)
     if current[0] - data > settings.min_gain * (hi - lo) and total < current[1]:
         return track, total
     return None
 
 
 def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatArray, mask: Mask,
-           states: FloatArray, seeds: FloatArray, settings: RepairSettings) -> tuple[FloatArray, int]:
+           states: FloatArray, seeds: FloatArray, settings: RepairSettings,
+           pose_sd: FloatArray | None = None) -> tuple[FloatArray, int]:
     """Re-track flagged segments; returns the (possibly) improved states (F, 3K) and how many
-    segments were replaced. y has zeros where mask is 0."""
+    segments were replaced. y has zeros where mask is 0; pose_sd (3K,) rad: the tracker's
+    static pose prior around 0 (inf: none)."""
     noise = tracker.noise_ut
     p = states.shape[1]
     n_frames = states.shape[0]
@@ -159,7 +173,8 @@ def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatAr
     # the smoothed states are held by the prior: their χ² is close to the number of readings
     dof = mask.sum(axis=1).astype(float)
     dt = float(np.median(np.diff(t))) if n_frames > 1 else tracker.nominal_dt
-    roughness_var = 2.0 / 3.0 * tracker.accel_psd * dt ** 3
+    sd = np.full(p, np.inf) if pose_sd is None else pose_sd
+    costs = _Costs(noise, 2.0 / 3.0 * tracker.accel_psd * dt ** 3, np.zeros(p), 1.0 / sd ** 2)
     window = max(3, round(settings.window_s / dt))
     pad = max(3, round(settings.pad_s / dt))
     replaced = 0
@@ -177,19 +192,20 @@ def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatAr
             tried.add((a, b))
             lo, hi = max(0, a - pad), min(n_frames, b + pad)
             m = a + int(np.argmax(chi2[a:b]))
-            cands = _candidates(model, y[m], mask[m], states[m], chi2[m], seeds, noise,
+            anchors = [np.zeros(p), states[lo], states[hi - 1]]
+            cands = _candidates(model, y[m], mask[m], states[m], chi2[m], anchors, seeds, noise,
                                 tracker.max_iter, settings.candidates)
             # a cheap screen over a short window around m, then the whole padded segment
             near = (max(lo, m - 2 * window), min(hi, m + 2 * window))
-            near_now = _objective_on(model, states, y, mask, near, m, noise, roughness_var)
-            whole = _objective_on(model, states, y, mask, (lo, hi), m, noise, roughness_var)
+            near_now = _objective_on(model, states, y, mask, near, m, costs)
+            whole = _objective_on(model, states, y, mask, (lo, hi), m, costs)
             cands = [x for x in cands
                      if _better(model, tracker, x, m, near, near_now, t, y, mask, init_cov,
-                                roughness_var, settings) is not None]
+                                costs, settings) is not None]
             best, best_cost = None, np.inf
             for x in cands:
                 found = _better(model, tracker, x, m, (lo, hi), whole, t, y, mask, init_cov,
-                                roughness_var, settings)
+                                costs, settings)
                 if found is not None and found[1] < best_cost:
                     best, best_cost = found
             if best is not None:

@@ -33,6 +33,8 @@ def make_tracker(model: _core.Model, options: EstimateOptions, dt: float) -> _co
         options.reseed_chi, options.reseed_gain, dt, options.max_iter, options.seeds(),
         np.radians(options.max_sigma_deg), np.radians(options.max_rate_sigma_dps))
     tracker.reseed_floor_ut = options.reseed_floor_ut
+    sd = options.pose_prior_sd(model.n_fingers)
+    tracker.set_pose_prior(np.zeros(sd.size), np.ascontiguousarray(sd))
     return tracker
 
 
@@ -87,7 +89,8 @@ def _track(model: _core.Model, t: FloatArray, y: FloatArray, mask: NDArray[np.ui
         start = end
     states_all = np.concatenate([p[0] for p in parts])
     if smooth and options.repair:
-        states_all, _ = repair(model, tracker, t, y, mask, states_all, options.seeds(), RepairSettings())
+        states_all, _ = repair(model, tracker, t, y, mask, states_all, options.seeds(),
+                               RepairSettings(), options.pose_prior_sd(model.n_fingers))
     if smooth:
         # the smoothed states changed: recompute their residuals
         predicted = model.predict(np.ascontiguousarray(states_all))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from numpy.typing import NDArray
@@ -14,6 +16,7 @@ from estimator.rig import Rig
 from estimator.simulate import SimulationOptions, make_motion, simulate
 from estimator.solver import EstimateOptions, EstimateResult, FrameStatus
 from estimator.solver.repair import flagged_segments
+from tests.helpers import two_rows_of_four
 
 
 def _errors(result: EstimateResult, truth: Poses) -> NDArray[np.float64]:
@@ -97,20 +100,10 @@ def test_thesis_methods_solve_one_finger(example_rig: Rig, method: str) -> None:
     assert np.median(_errors(result, sim.truth)) < 0.5
 
 
-def _two_rows_of_four(rig: Rig) -> Rig:
-    """The example rig with a second row of sensors 20 mm nearer the wrist."""
-    sensors = []
-    for s in rig.sensors:
-        sensors.append(s)
-        sensors.append(type(s)(s.id + "b", (s.position[0] - 0.02, *s.position[1:]), s.rotation,
-                               s.range_ut))
-    return type(rig)(rig.hand, rig.fingers, tuple(sensors), rig.magnet, rig.magnets_on)
-
-
 def test_motion_prior_meets_two_degrees_on_noisy_eight_sensors(example_rig: Rig) -> None:
     """Issue 2's target: 4 fingers, 8 sensors, 0.5 µT noise, exact rig — mean ≤ 2° with the
     prior, where per-frame solves are about 4° off; the segment repair is what gets there."""
-    rig = _two_rows_of_four(example_rig)
+    rig = two_rows_of_four(example_rig)
     e_none, e_plain, e_smooth = [], [], []
     for seed in range(3):
         sim = simulate(rig, make_motion("individual", 50.0, 22.0),
@@ -136,3 +129,27 @@ def test_flagged_segments_find_a_windowed_excess() -> None:
     assert len(segments) == 1
     a, b = segments[0]
     assert 180 <= a <= 220 and 240 <= b <= 285
+
+
+def test_abduction_prior_removes_four_by_four_branches(example_rig: Rig) -> None:
+    """4 magnets, 4 sensors, 0.5 µT noise, exact rig: without the ab/adduction prior the
+    tracker follows branches where a neighbour's ab/adduction stands in for one finger's
+    flexion (about 5°); with it the error drops well below."""
+    sim = simulate(example_rig, make_motion("session", 50.0, 25.0),
+                   SimulationOptions(noise_ut=0.5, seed=1))
+    without = estimate_recording(example_rig, sim.recording, EstimateOptions(abd_prior_deg=None))
+    with_prior = estimate_recording(example_rig, sim.recording, EstimateOptions())
+    e_without, e_with = np.mean(_errors(without, sim.truth)), np.mean(_errors(with_prior, sim.truth))
+    assert e_with < 3.5
+    assert e_with < 0.7 * e_without
+
+
+def test_abduction_prior_barely_shifts_a_measured_angle(example_rig: Rig) -> None:
+    """One finger held at 12° ab/adduction, 0.5 µT noise: the 15° prior moves it < 0.3°."""
+    rig = replace(example_rig, magnets_on=("index",))
+    motion = make_motion("thesis", 50.0, 10.0)
+    motion.states[:, :, 2] = np.radians(12.0)
+    sim = simulate(rig, motion, SimulationOptions(noise_ut=0.5, seed=2))
+    result = estimate_recording(rig, sim.recording, EstimateOptions())
+    bias = np.mean(np.degrees(result.states[:, 0, 2])) - 12.0
+    assert abs(bias) < 0.3

@@ -12,11 +12,13 @@ import numpy as np
 import pytest
 
 from estimator.calibration.fit import calibrate_fit
-from estimator.calibration.selfcal import Priors
+from estimator.calibration.gesture import apply_fit_to_rig, load_fit, save_fit
+from estimator.calibration.selfcal import Priors, default_priors
 from estimator.io import read_poses
 from estimator.rig import Rig
 from estimator.simulate import SimulationOptions, make_motion, simulate
 from tests.estimator.test_cli import run
+from tests.helpers import two_rows_of_four
 
 
 def mean_error(poses: Path, truth: Path) -> tuple[float, float]:
@@ -25,9 +27,12 @@ def mean_error(poses: Path, truth: Path) -> tuple[float, float]:
     return float(np.nanmean(error)), float(np.mean(np.isfinite(estimate.angles[:, 0, 0])))
 
 
-@pytest.mark.parametrize(("priors", "shrink"), [(Priors(), 0.6),
-                                                (Priors(mcp_m=0.002, bone_m=0.002,
-                                                        magnet_m=0.003), 0.25)])
+ONE_FINGER = default_priors(1)
+
+
+@pytest.mark.parametrize(("priors", "shrink"), [(ONE_FINGER, 0.6),
+                                                (replace(ONE_FINGER, mcp_m=0.002, bone_m=0.002,
+                                                         magnet_m=0.003), 0.25)])
 def test_self_calibration_shrinks_injected_caliper_errors(example_rig: Rig, priors: Priors,
                                                           shrink: float) -> None:
     rig = replace(example_rig, magnets_on=("index",))
@@ -48,6 +53,29 @@ def test_self_calibration_shrinks_injected_caliper_errors(example_rig: Rig, prio
     assert abs(sum(fitted.bones) - sum(finger.bones)) < 0.001  # the finger's whole length
     report = json.loads(json.dumps(fit.to_dict()))["identifiability"]
     assert report["index_magnet_dorsal_mm"]["sd"] < report["index_magnet_dorsal_mm"]["prior_sd"]
+
+
+def test_self_calibration_places_the_sensors_with_four_fingers(example_rig: Rig,
+                                                               tmp_path: Path) -> None:
+    """Four magnets, eight sensors whose bracket positions are off by up to 0.5 mm: the fit
+    halves the position error, writes it to fit.json, and estimate's rig takes it."""
+    rig = two_rows_of_four(example_rig)
+    sim = simulate(rig, make_motion("gesture", 50.0, 14.0), SimulationOptions(
+        noise_ut=0.5, earth_field_ut=48.0, sensor_error_mm=0.5, seed=2))
+    fit = calibrate_fit(sim.measured_rig, sim.recording, None)
+
+    def rms_error(positions: dict[str, tuple[float, float, float]]) -> float:
+        return float(np.sqrt(np.mean([np.subtract(positions[s.id], s.position) ** 2
+                                      for s in rig.sensors])))
+
+    caliper = rms_error({s.id: s.position for s in sim.measured_rig.sensors})
+    assert rms_error(fit.sensor_positions) < 0.6 * caliper
+    path = tmp_path / "fit.json"
+    save_fit(path, fit)
+    loaded = load_fit(path, list(rig.sensor_ids), list(rig.magnets_on))
+    moved = apply_fit_to_rig(sim.measured_rig, loaded)
+    assert rms_error({s.id: s.position for s in moved.sensors}) < 0.6 * caliper
+    assert "s0_position_x_mm" in fit.to_dict()["identifiability"]
 
 
 def test_thesis_scale_factors_are_a_weaker_correction(shared_data: Path, tmp_path: Path) -> None:
