@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from estimator import _core
+from estimator.calibration import refine as rig_refinement
 from estimator.calibration.gesture import FitCalibration, apply_fit_to_rig, background_readings
 from estimator.calibration.iron import IronCalibration, apply_iron
 from estimator.io.recording import Recording
@@ -81,10 +82,13 @@ def estimate_recording(rig: Rig, rec: Recording, options: EstimateOptions,
                        fingers: list[str] | None = None, sensors: list[str] | None = None,
                        iron: IronCalibration | None = None, fit: FitCalibration | None = None,
                        progress: Progress | None = None,
-                       background: BackgroundMode = "auto") -> EstimateResult:
+                       background: BackgroundMode = "auto",
+                       refine: bool = True) -> EstimateResult:
     """Poses of the chosen fingers (default all magnet-wearing) from the chosen sensors; with a
     fit, on the fitted rig. The uniform background field is handled as `background` says
-    (estimator.uniform); the result's `background` and `message` tell which and why."""
+    (estimator.uniform); the result's `background` and `message` tell which and why. With
+    `refine`, where it applies (estimator.calibration.refine), the rig is refined on this
+    recording and the result's `refined` says so."""
     options = options.validate()
     if fit is not None:
         rig = apply_fit_to_rig(rig, fit)
@@ -100,16 +104,25 @@ def estimate_recording(rig: Rig, rec: Recording, options: EstimateOptions,
     if fit is not None and fit.sensor_scale:  # the thesis' per-sensor, per-axis factors
         y = y * np.concatenate([fit.sensor_scale.get(s, np.ones(3)) for s in geom.sensor_ids])
     mask = meas.usable.reshape(n, -1)
+    compare = background == "auto"
+    refining = refine and rig_refinement.applies(geom, fit)
+    passes = (3 if compare else 2) if mode == "estimated" else 1
+    share = _share(progress, passes + (rig_refinement.ROUNDS if refining else 0))
     if mode == "estimated":
-        compare = background == "auto"
         result, mode, reason = _with_estimated_field(geom, model, rec.t, y, mask, options,
-                                                     _share(progress, 3 if compare else 2),
-                                                     compare, reason, fit)
+                                                     share, compare, reason, fit)
     else:
         result = estimate_sequence(model, list(geom.fingers), rec.t, y, mask.astype(np.uint8),
-                                   options, progress)
+                                   options, share)
+    refined = ""
+    if refining and mode != "estimated":  # an estimated field was fitted with the old rig
+        done = rig_refinement.refine_rig(geom, rec.t, y, mask, result, options, share)
+        result, refined = done.result, done.message
+    elif refining and share is not None:
+        share(rig_refinement.ROUNDS * n)  # the skipped rounds' share
     result.background = mode
     result.message = reason
+    result.refined = refined
     return result
 
 

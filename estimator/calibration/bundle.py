@@ -38,12 +38,13 @@ class BundleResult:
 
 @dataclass(frozen=True)
 class GaussianPriors:
-    """Gaussian priors: globals around global_mean with global_sd (G,); states around 0 with
-    state_sd (P,), np.inf for none."""
+    """Gaussian priors: globals around global_mean with global_sd (G,); states around
+    state_mean (F, P; None: 0) with state_sd (P,), np.inf for none."""
 
     global_mean: FloatArray
     global_sd: FloatArray
     state_sd: FloatArray
+    state_mean: FloatArray | None = None
 
 
 def solve_bundle(residuals: Residuals, linearise: Linearise, globals0: FloatArray,
@@ -55,11 +56,12 @@ def solve_bundle(residuals: Residuals, linearise: Linearise, globals0: FloatArra
     g, x = globals0.astype(float).copy(), np.clip(states0, lower, upper).astype(float)
     wg = 1.0 / priors.global_sd ** 2
     wx = 1.0 / priors.state_sd ** 2
+    x_mean = np.zeros_like(x) if priors.state_mean is None else priors.state_mean
 
     def total(gv: FloatArray, xv: FloatArray, r: FloatArray | None = None) -> float:
         r = residuals(gv, xv) if r is None else r
         return 0.5 * float(np.sum(r * r) + np.sum(wg * (gv - priors.global_mean) ** 2)
-                           + np.sum(wx * xv * xv))
+                           + np.sum(wx * (xv - x_mean) ** 2))
 
     r, jg, jx = linearise(g, x)
     cost = total(g, x, r)
@@ -72,7 +74,7 @@ def solve_bundle(residuals: Residuals, linearise: Linearise, globals0: FloatArra
         hgx = np.einsum("fmi,fmj->fij", jg, jx)
         hxx = np.einsum("fmi,fmj->fij", jx, jx) + np.diag(wx)
         bg = np.einsum("fmi,fm->i", jg, r) + wg * (g - priors.global_mean)
-        bx = np.einsum("fmi,fm->fi", jx, r) + wx * x
+        bx = np.einsum("fmi,fm->fi", jx, r) + wx * (x - x_mean)
         # held on a bound: the gradient points outwards
         held = ((x <= lower) & (bx > 0)) | ((x >= upper) & (bx < 0))
         free = (~held).astype(float)

@@ -96,7 +96,6 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
                             _triple(fixed.magnet_offset[i]))
                for i, name in enumerate(geom.fingers)}
     extra = {**common, "residual_uT": round(cal.residual_ut, 4),
-             "sensor_background": "rest" if geom.n_fingers > 1 else "uniform",
              "identifiability": {k: {"value": round(float(v), 4), "sd": round(float(s), 4),
                                      "prior_sd": None if not np.isfinite(p) else round(float(p), 4)}
                                  for k, (v, s, p) in cal.parameters.items()},
@@ -104,7 +103,8 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
     positions = {sid: _triple(fixed.sensor_positions[i]) for i, sid in enumerate(geom.sensor_ids)
                  if np.any(cal.correction.sensor_delta[i] != 0)}
     return FitCalibration(cal.correction.gain, cal.correction.background_h, sensor_bg,
-                          fingers, world, extra, sensor_positions=positions)
+                          fingers, world, extra, sensor_positions=positions,
+                          sensor_background="rest" if geom.n_fingers > 1 else "uniform")
 
 
 def _uniform_backgrounds(geom: Geometry, background_h: FloatArray) -> dict[str, FloatArray]:

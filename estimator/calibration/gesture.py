@@ -107,6 +107,7 @@ class FitCalibration:
     method: str = "selfcal"
     sensor_scale: dict[str, FloatArray] = field(default_factory=dict)
     sensor_positions: dict[str, tuple[float, float, float]] = field(default_factory=dict)  # m
+    sensor_background: str = "uniform"  # or "rest": anchored at each sensor's rest reading
 
     def to_dict(self) -> dict[str, Any]:
         sensors: dict[str, dict[str, list[float]]] = {
@@ -117,6 +118,7 @@ class FitCalibration:
         for sid, position in self.sensor_positions.items():
             sensors[sid]["position_mm"] = _mm(position)
         out: dict[str, Any] = {"version": 1, "method": self.method, **self.extra,
+                               "sensor_background": self.sensor_background,
                                "gain": round(self.gain, 6),
                                "background_H_uT": [round(float(v), 4) for v in self.background_h_ut],
                                "sensors": sensors,
@@ -195,8 +197,12 @@ def load_fit(path: str | Path, sensor_ids: list[str], fingers: list[str]) -> Fit
     method = data.get("method", "selfcal")
     if method not in ("selfcal", "thesis"):
         raise InputError(source, f"key 'method' must be 'selfcal' or 'thesis', not {method!r}")
+    anchoring = data.get("sensor_background", "uniform")
+    if anchoring not in ("uniform", "rest"):
+        raise InputError(source, "key 'sensor_background' must be 'uniform' or 'rest', not "
+                         f"{anchoring!r}")
     return FitCalibration(float(gain), background, backgrounds, dims, world, {}, method, scales,
-                          positions)
+                          positions, anchoring)
 
 
 def apply_fit_to_rig(rig: Rig, fit: FitCalibration) -> Rig:

@@ -47,6 +47,7 @@ class Priors:
     magnet_m: float = 0.001
     background_ut: float = np.inf  # µT, around the rest phase's estimate; none by default
     sensor_m: float = 0.0003  # 0: sensor positions held at the rig's values
+    mcp_rad: float = np.inf
     pip_rad: float = np.radians(8.0)
     abd_rad: float = np.radians(5.0)
 
@@ -94,23 +95,31 @@ class SelfCalibration:
 def self_calibrate(geom: Geometry, readings: FloatArray, usable: NDArray[np.bool_],
                    initial_states: FloatArray, initial_background_h: FloatArray,
                    noise_ut: float, priors: Priors = Priors(),
-                   model: FieldModel = "cylinder") -> SelfCalibration:
+                   model: FieldModel = "cylinder",
+                   state_mean: FloatArray | None = None,
+                   anchored: bool = False) -> SelfCalibration:
     """Bundle adjustment. readings (F, N, 3) µT in sensor axes (iron-calibrated), usable
-    (F, N, 3); initial_states (F, K, 3) rad; initial_background_h (3,) µT."""
+    (F, N, 3); initial_states (F, K, 3) rad; initial_background_h (3,) µT; state_mean
+    (F, K, 3) rad: where the states' priors are centred (None: 0). anchored: the readings
+    are changes from the open hand (rest readings subtracted), so the model's open-hand
+    readings are subtracted too and the uniform background is held at 0."""
     fit_sensors = priors.sensor_m > 0
-    problem = _Problem(geom, readings, usable, noise_ut, model, fit_sensors)
+    problem = _Problem(geom, readings, usable, noise_ut, model, fit_sensors, anchored)
     k = geom.n_fingers
     n_sensor = 3 * geom.n_sensors if fit_sensors else 0
     n_glob = 4 + 8 * k + n_sensor
-    global_sd = np.concatenate([[priors.gain], np.full(3, priors.background_ut),
+    background_sd = 1e-6 if anchored else priors.background_ut
+    global_sd = np.concatenate([[priors.gain], np.full(3, background_sd),
                                 np.full(3 * k, priors.mcp_m),
                                 np.full(3 * k, priors.bone_m), np.full(2 * k, priors.magnet_m),
                                 np.full(n_sensor, priors.sensor_m)])
-    state_sd = np.tile([np.inf, priors.pip_rad, priors.abd_rad], k)
+    state_sd = np.tile([priors.mcp_rad, priors.pip_rad, priors.abd_rad], k)
     g0 = np.concatenate([[0.0], initial_background_h, np.zeros(n_glob - 4)])
     x0 = initial_states.reshape(initial_states.shape[0], -1)
     fit = solve_bundle(problem.residuals, problem.linearise, g0, x0, geom.lower.ravel(),
-                       geom.upper.ravel(), GaussianPriors(g0.copy(), global_sd, state_sd))
+                       geom.upper.ravel(), GaussianPriors(g0.copy(), global_sd, state_sd,
+                                                     None if state_mean is None else
+                                                     state_mean.reshape(x0.shape)))
     corr = problem.correction(fit.globals)
     r = problem.residuals(fit.globals, fit.states) * noise_ut
     residual = float(np.sqrt(np.sum(r ** 2) / max(int(problem.mask.sum()), 1)))
@@ -131,8 +140,10 @@ class _Problem:
     States: each frame's finger states (3K)."""
 
     def __init__(self, geom: Geometry, readings: FloatArray, usable: NDArray[np.bool_],
-                 noise_ut: float, model: FieldModel, fit_sensors: bool) -> None:
+                 noise_ut: float, model: FieldModel, fit_sensors: bool,
+                 anchored: bool = False) -> None:
         self.geom, self.model_kind, self.fit_sensors = geom, model, fit_sensors
+        self.anchored = anchored
         n_frames, m = readings.shape[0], 3 * geom.n_sensors
         self.mask = usable.reshape(n_frames, m).astype(bool)
         self.weight = self.mask / noise_ut
@@ -155,13 +166,20 @@ class _Problem:
         out: FloatArray = (self.y - magnets - self.basis @ g[1:4]) * self.weight
         return out
 
+    def _fields(self, model: _core.Model, xs: FloatArray) -> FloatArray:
+        """The magnets' readings, relative to the open hand's when anchored."""
+        out: FloatArray = model.predict(xs)
+        if self.anchored:
+            out -= model.predict(np.zeros((1, xs.shape[1])))
+        return out
+
     def residuals(self, g: FloatArray, x: FloatArray) -> FloatArray:
-        return self._data(self._model(g).predict(np.ascontiguousarray(x)), g)
+        return self._data(self._fields(self._model(g), np.ascontiguousarray(x)), g)
 
     def linearise(self, g: FloatArray, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         model = self._model(g)
         xs = np.ascontiguousarray(x)
-        magnets = model.predict(xs)
+        magnets = self._fields(model, xs)
         r = self._data(magnets, g)
         jg = np.empty((*r.shape, g.size))
         jg[:, :, 0] = -magnets / (1.0 + g[0])  # the field is linear in the gain
@@ -169,8 +187,8 @@ class _Problem:
         for j in range(4, g.size):  # rig corrections: central differences
             step = np.zeros_like(g)
             step[j] = 1e-6
-            jg[:, :, j] = -(self._model(g + step).predict(xs)
-                            - self._model(g - step).predict(xs)) / 2e-6
+            jg[:, :, j] = -(self._fields(self._model(g + step), xs)
+                            - self._fields(self._model(g - step), xs)) / 2e-6
         jg *= self.weight[:, :, None]
         jx = -np.stack([model.jacobian(np.ascontiguousarray(s)) for s in xs])
         jx *= self.weight[:, :, None]

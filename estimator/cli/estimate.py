@@ -48,6 +48,12 @@ def add_parser(sub: Any) -> None:
                    "(3 more unknowns, slowly varying), static (the fit's rest background), or "
                    "auto (default: imu if there are quaternions, else estimated if "
                    "overdetermined, else static)")
+    p.add_argument("--abd-prior-deg", type=float, default=EstimateOptions.abd_prior_deg,
+                   help="σ of the prior on ab/adduction around 0° (default "
+                   f"{EstimateOptions.abd_prior_deg:g}); 0 for none")
+    p.add_argument("--no-refine", action="store_true",
+                   help="keep the fit's rig as it is (by default, with several magnets and "
+                   "twice as many readings as unknowns, the rig is refined on this recording)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     p.set_defaults(run=run)
 
@@ -59,12 +65,13 @@ def run(args: argparse.Namespace) -> int:
     iron = load_iron(args.iron, args.sensors or rig.sensor_ids) if args.iron else None
     fit = load_fit(args.fit, args.sensors or rig.sensor_ids, list(rig.magnets_on)) if args.fit else None
     options = EstimateOptions(model=args.model, method=args.method, prior=args.prior,
-                              noise_ut=args.noise_ut, accel_psd=args.accel_psd
+                              noise_ut=args.noise_ut, accel_psd=args.accel_psd,
+                              abd_prior_deg=args.abd_prior_deg or None
                               ).validate("command line")
     start = time.perf_counter()
     with progress_bar(rec.n_frames, "estimating", args.quiet) as update:
         result = estimate_recording(rig, rec, options, args.fingers, args.sensors, iron, fit,
-                                    update, args.background)
+                                    update, args.background, not args.no_refine)
     elapsed = time.perf_counter() - start
     write_poses(out, result.poses())
     if not args.quiet:
@@ -75,4 +82,6 @@ def run(args: argparse.Namespace) -> int:
               f"mean residual {residual:.3g} µT; {result.n_frames / max(elapsed, 1e-9):.0f} "
               f"frames/s", file=sys.stderr)
         print(f"background field: {result.background} ({result.message})", file=sys.stderr)
+        if result.refined:
+            print(result.refined, file=sys.stderr)
     return 0

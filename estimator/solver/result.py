@@ -25,7 +25,8 @@ class FrameStatus(IntEnum):
 class EstimateResult:
     """t (F,) s; states (F, K, 3) rad, NaN where failed; status (F,); residual_ut (F,) RMS
     residual per used reading (µT); reseeded (F,) frames solved from fresh starts; background:
-    how the uniform background field was handled, and message: why (estimator.uniform)."""
+    how the uniform background field was handled, and message: why (estimator.uniform);
+    refined: what the rig refinement on this recording did, empty when it did not run."""
 
     t: FloatArray
     fingers: list[str]
@@ -35,6 +36,7 @@ class EstimateResult:
     reseeded: NDArray[np.bool_]
     background: str = ""
     message: str = ""
+    refined: str = ""
 
     @property
     def n_frames(self) -> int:

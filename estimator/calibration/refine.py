@@ -1,0 +1,82 @@
+"""Rig refinement on the recording being estimated.
+
+The fitting gesture bends only the knuckles, so it cannot split a finger's length between its
+bones, and those splits decide the field of a curled finger: in a fist the magnets pass 3–4 cm
+from the sensors, where a millimetre is several µT. A recording with PIP flexion carries that
+information. With several magnets and at least twice as many readings as unknowns, the states
+the tracker found are a good start (median error about 1°), so a bundle adjustment over a
+subset of the recording's frames — the states held near the tracker's (σ 3°), the rig around
+the fit (its priors) — refines the rig, and the recording is estimated again; twice.
+
+The readings are taken relative to each sensor's rest reading (the fit's rest-anchored
+background), so the model is compared as the change from the open hand and the background
+follows the refined rig instead of being fixed by the old one.
+bench/pipeline.py, 4 fingers / 8 sensors, seeds 0–5: 2.71° → 2.11° mean.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from estimator.calibration.gesture import FitCalibration
+from estimator.calibration.selfcal import default_priors, self_calibrate
+from estimator.model import Geometry, compiled_model, predict_readings
+from estimator.solver import EstimateOptions, EstimateResult, estimate_sequence
+from estimator.solver.noise import estimate_noise
+from estimator.solver.sequence import Progress
+
+FloatArray = NDArray[np.float64]
+ROUNDS = 2
+FRAMES = 300  # frames per bundle adjustment, evenly spread over the recording
+STATE_SD_DEG = 3.0
+
+
+@dataclass(frozen=True)
+class Refined:
+    """The last estimate, the refined geometry, and a line for the user."""
+
+    result: EstimateResult
+    geometry: Geometry
+    message: str
+
+
+def applies(geom: Geometry, fit: FitCalibration | None) -> bool:
+    """Several magnets, a self-calibrated rest-anchored fit, and readings ≥ 2 × unknowns."""
+    return (fit is not None and fit.method == "selfcal" and fit.sensor_background == "rest"
+            and geom.n_fingers > 1 and geom.n_sensors >= 2 * geom.n_fingers)
+
+
+def refine_rig(geom: Geometry, t: FloatArray, y: FloatArray, mask: NDArray[np.bool_],
+               first: EstimateResult, options: EstimateOptions,
+               progress: Progress | None = None) -> Refined:
+    """Refine the rig on this recording and estimate it again, ROUNDS times.
+
+    y (F, 3N) µT with the fit's rest-anchored background removed, mask (F, 3N); first: the
+    estimate on the fitted rig. Each round reports one pass over the frames to `progress`."""
+    n, k = t.shape[0], geom.n_fingers
+    shape = (n, geom.n_sensors, 3)
+    usable = mask.reshape(shape)
+    relative = y.reshape(shape) - predict_readings(geom, np.zeros((k, 3)))  # change from rest
+    noise = options.noise_ut or estimate_noise(y, mask)
+    sd = np.radians(STATE_SD_DEG)
+    priors = replace(default_priors(k), mcp_rad=sd, pip_rad=sd, abd_rad=sd)
+    used = np.unique(np.linspace(0, n - 1, min(n, FRAMES)).astype(int))
+    result, residuals = first, [float(np.nanmean(first.residual_ut))]
+    for _ in range(ROUNDS):
+        solved = np.all(np.isfinite(result.states[used]), axis=(1, 2))
+        frames = used[solved]
+        states = result.states[frames]
+        cal = self_calibrate(geom, relative[frames], usable[frames], states, np.zeros(3), noise,
+                             priors, state_mean=states, anchored=True)
+        geom = cal.correction.apply(geom)
+        readings = (relative + predict_readings(geom, np.zeros((k, 3)))).reshape(n, -1)
+        result = estimate_sequence(compiled_model(geom, options.model), list(geom.fingers), t,
+                                   np.ascontiguousarray(np.where(mask, readings, 0.0)),
+                                   mask.astype(np.uint8), options, progress)
+        residuals.append(float(np.nanmean(result.residual_ut)))
+    steps = " → ".join(f"{r:.2f}" for r in residuals)
+    return Refined(result, geom, f"rig refined on this recording ({ROUNDS} rounds; "
+                                 f"mean residual {steps} µT)")

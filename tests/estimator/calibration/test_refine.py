@@ -1,0 +1,51 @@
+"""Rig refinement on the recording being estimated (estimator.calibration.refine)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from estimator.calibration import refine
+from estimator.calibration.fit import calibrate_fit
+from estimator.calibration.gesture import FitCalibration
+from estimator.model import geometry
+from estimator.pipeline import estimate_recording
+from estimator.rig import Rig
+from estimator.simulate import SimulationOptions, make_motion, simulate
+from estimator.solver import EstimateOptions
+from tests.helpers import two_rows_of_four
+
+GLOVE = SimulationOptions(noise_ut=0.5, earth_field_ut=48.0, caliper_error_mm=3.0,
+                          sensor_error_mm=0.5, magnet_offset_mm=3.0, remanence_scale=0.96, seed=1)
+
+
+def test_refinement_on_the_recording_lowers_the_error(example_rig: Rig) -> None:
+    """Four magnets, eight sensors, a caliper rig: the gesture leaves the bone splits open,
+    the session's curled fingers and fist pin them down."""
+    rig = two_rows_of_four(example_rig)
+    gesture = simulate(rig, make_motion("gesture", 50.0, 14.0), GLOVE)
+    fit = calibrate_fit(gesture.measured_rig, gesture.recording, None)
+    assert fit.sensor_background == "rest"
+    test = simulate(rig, make_motion("session", 50.0, 14.0), GLOVE)
+    errors, results = [], []
+    for on in (False, True):
+        result = estimate_recording(gesture.measured_rig, test.recording, EstimateOptions(),
+                                    fit=fit, background="static", refine=on)
+        errors.append(float(np.nanmean(np.abs(result.poses().angles - test.truth.angles)
+                                       [:, :, [0, 1, 3]])))
+        results.append(result)
+    assert results[0].refined == ""
+    assert "refined" in results[1].refined
+    assert results[1].estimated_fraction == 1.0
+    assert errors[1] < 0.85 * errors[0]
+
+
+def test_refinement_applies_only_where_the_recording_can_carry_it(example_rig: Rig) -> None:
+    rig = two_rows_of_four(example_rig)
+    fit = FitCalibration(1.0, np.zeros(3), {}, {}, None, {}, sensor_background="rest")
+    assert refine.applies(geometry(rig), fit)
+    assert not refine.applies(geometry(rig), None)
+    assert not refine.applies(geometry(rig), replace(fit, method="thesis"))
+    assert not refine.applies(geometry(example_rig), fit)  # 4 magnets, 4 sensors
+    assert not refine.applies(geometry(rig, ["index"]), replace(fit, sensor_background="uniform"))
