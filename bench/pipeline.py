@@ -99,22 +99,37 @@ def make_takes(scenario: Scenario, seed: int, test_seconds: float | None = None)
     return Takes(measured, iron, gesture, fit, thesis, test, error)
 
 
-def errors(glove: Takes, fit: FitCalibration | None,
-           options: EstimateOptions) -> tuple[FloatArray, str]:
+def errors(glove: Takes, fit: FitCalibration | None, options: EstimateOptions,
+           refine: bool) -> tuple[FloatArray, str]:
     """Absolute error (F, K, 3) degrees over MCP, PIP, ab/adduction (NaN where not estimated),
     and how the background field was handled."""
     sim = glove.test
     result = estimate_recording(glove.measured_rig, sim.recording, options, iron=glove.iron,
-                                fit=fit)
+                                fit=fit, refine=refine)
     err: FloatArray = np.abs(result.poses().angles - sim.truth.angles)[:, :, [0, 1, 3]]
     return err, result.background
 
 
-Choice = tuple[str, Callable[[Takes], FitCalibration | None], EstimateOptions]
+@dataclass(frozen=True)
+class Choice:
+    """A calibration choice: which fit, which estimator options, the rig refined on the
+    recording (where it applies) or not; `several` only for several magnet fingers."""
+
+    label: str
+    pick: Callable[[Takes], FitCalibration | None]
+    options: EstimateOptions
+    refine: bool = True
+    several: bool = False
+
+
 CHOICES: list[Choice] = [
-    ("self-calibration + smoother", lambda g: g.fit, EstimateOptions()),
-    ("self-calibration, no prior", lambda g: g.fit, EstimateOptions(prior="none")),
-    ("thesis scale factors + smoother", lambda g: g.thesis_fit, EstimateOptions()),
+    Choice("self-calibration + smoother", lambda g: g.fit, EstimateOptions()),
+    Choice("  without refinement on test", lambda g: g.fit, EstimateOptions(), refine=False,
+           several=True),
+    Choice("  without ab/ad prior", lambda g: g.fit, EstimateOptions(abd_prior_deg=None),
+           several=True),
+    Choice("self-calibration, no prior", lambda g: g.fit, EstimateOptions(prior="none")),
+    Choice("thesis scale factors + smoother", lambda g: g.thesis_fit, EstimateOptions()),
 ]
 
 
@@ -135,8 +150,11 @@ def main() -> None:
             if g.fit_error:
                 print(f"{scenario.name:18} seed {seed}: fit rejected: {g.fit_error}")
         modes: set[str] = set()
-        for label, pick, options in CHOICES:
-            runs = [errors(g, pick(g), options) for g in gloves if pick(g) is not None]
+        for choice in CHOICES:
+            if choice.several and len(scenario.fingers) == 1:
+                continue
+            runs = [errors(g, choice.pick(g), choice.options, choice.refine) for g in gloves
+                    if choice.pick(g) is not None]
             if not runs:
                 continue
             if not modes:  # the first choice: the default pipeline
@@ -147,7 +165,7 @@ def main() -> None:
                    for j in range(3)]
             mean = float(np.nanmean(e))
             verdict = "ok" if mean <= scenario.target_deg and frames >= 0.99 else "MISSED"
-            print(f"{scenario.name:18} {label:30} {mean:5.2f} {per[0]:>11} {per[1]:>11} "
+            print(f"{scenario.name:18} {choice.label:30} {mean:5.2f} {per[0]:>11} {per[1]:>11} "
                   f"{per[2]:>11} {100 * frames:6.1f}%  ≤{scenario.target_deg:g}° {verdict}")
         print(f"{'':18} (background field: {', '.join(sorted(modes))}; "
               f"{time.perf_counter() - start:.0f} s for {len(gloves)} gloves)")
