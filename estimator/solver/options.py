@@ -47,8 +47,8 @@ class EstimateOptions:
     abd_prior_deg (filter and smoother): σ of a Gaussian prior on every finger's ab/adduction
     around 0°, applied with the motion prior at each update; None for none. Four magnets seen
     by four sensors leave branches that trade one finger's flexion for the neighbours'
-    ab/adduction near its ±30° bounds; 15° rules those out (bench/pipeline.py 4/4: 6.6° →
-    3.9°) and shifts a well-measured angle by a fraction of a degree.
+    ab/adduction near its ±30° bounds; 15° rules those out (bench/pipeline.py 4/4: 6.5° →
+    3.8°) and shifts a well-measured angle by a fraction of a degree.
     """
 
     model: Literal["cylinder", "dipole"] = "cylinder"
