@@ -31,6 +31,7 @@ from estimator.solver.sequence import Progress
 FloatArray = NDArray[np.float64]
 ROUNDS = 2
 FRAMES = 300  # frames per bundle adjustment, evenly spread over the recording
+MIN_FRAMES = 50  # estimated frames below which a recording carries too little to refine on
 STATE_SD_DEG = 3.0
 
 
@@ -55,8 +56,13 @@ def refine_rig(geom: Geometry, t: FloatArray, y: FloatArray, mask: NDArray[np.bo
     """Refine the rig on this recording and estimate it again, ROUNDS times.
 
     y (F, 3N) µT with the fit's rest-anchored background removed, mask (F, 3N); first: the
-    estimate on the fitted rig. Each round reports one pass over the frames to `progress`."""
+    estimate on the fitted rig. Each round reports one pass over the frames to `progress`.
+    With fewer than MIN_FRAMES estimated frames the first estimate is kept (message empty)."""
     n, k = t.shape[0], geom.n_fingers
+    if int(np.sum(np.all(np.isfinite(first.states), axis=(1, 2)))) < MIN_FRAMES:
+        if progress is not None:
+            progress(ROUNDS * n)
+        return Refined(first, geom, "")
     shape = (n, geom.n_sensors, 3)
     usable = mask.reshape(shape)
     relative = y.reshape(shape) - predict_readings(geom, np.zeros((k, 3)))  # change from rest

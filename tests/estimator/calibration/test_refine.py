@@ -13,7 +13,7 @@ from estimator.model import geometry
 from estimator.pipeline import estimate_recording
 from estimator.rig import Rig
 from estimator.simulate import SimulationOptions, make_motion, simulate
-from estimator.solver import EstimateOptions
+from estimator.solver import EstimateOptions, EstimateResult
 from tests.helpers import two_rows_of_four
 
 GLOVE = SimulationOptions(noise_ut=0.5, earth_field_ut=48.0, caliper_error_mm=3.0,
@@ -49,3 +49,19 @@ def test_refinement_applies_only_where_the_recording_can_carry_it(example_rig: R
     assert not refine.applies(geometry(rig), replace(fit, method="thesis"))
     assert not refine.applies(geometry(example_rig), fit)  # 4 magnets, 4 sensors
     assert not refine.applies(geometry(rig, ["index"]), replace(fit, sensor_background="uniform"))
+
+
+def test_too_few_estimated_frames_keep_the_first_estimate(example_rig: Rig) -> None:
+    geom = geometry(two_rows_of_four(example_rig))
+    n = 200
+    t = np.arange(n) / 50.0
+    states = np.full((n, geom.n_fingers, 3), np.nan)
+    states[:refine.MIN_FRAMES - 1] = 0.0  # one frame short of enough
+    first = EstimateResult(t, list(geom.fingers), states, np.zeros(n, dtype=np.int8),
+                           np.zeros(n), np.zeros(n, dtype=bool))
+    reported: list[int] = []
+    done = refine.refine_rig(geom, t, np.zeros((n, 3 * geom.n_sensors)),
+                             np.ones((n, 3 * geom.n_sensors), dtype=bool), first,
+                             EstimateOptions(), reported.append)
+    assert done.result is first and done.message == ""
+    assert sum(reported) == refine.ROUNDS * n  # the progress bar still reaches its end
