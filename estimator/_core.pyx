@@ -898,8 +898,7 @@ cdef class Tracker:
         cdef double* mean_ptr = NULL
         cdef double Lc[MAXP * MAXP]
         cdef double mc[MAXP]
-        cdef double Lci[MAXP * MAXP]
-        cdef double rhs[MAXP]
+        cdef double Lci[MAXP * MAXP]  # scratch: Lc's Cholesky factor
         cdef bint at_bound, have_prior, posed
         with nogil:
             for f in range(F):
@@ -978,14 +977,11 @@ cdef class Tracker:
                             memcpy(Lc, Lam, p * p * sizeof(double))
                             for i in range(p):
                                 Lc[i * p + i] += self.pose_w[i]
-                                rhs[i] = self.pose_w[i] * self.pose_mu[i]
+                                mc[i] = self.pose_w[i] * self.pose_mu[i]
                                 for j in range(p):
-                                    rhs[i] += Lam[i * p + j] * xbar[j]
-                            if spd_inverse(Lc, Lci, p) == 0:
-                                for i in range(p):
-                                    mc[i] = 0.0
-                                    for j in range(p):
-                                        mc[i] += Lci[i * p + j] * rhs[j]
+                                    mc[i] += Lam[i * p + j] * xbar[j]
+                            memcpy(Lci, Lc, p * p * sizeof(double))  # factorised in place
+                            if cholesky_solve(Lci, mc, p) == 0:  # mc: Lc⁻¹ (Λ x̄ + W μ)
                                 lam_ptr = Lc
                                 mean_ptr = mc
                                 posed = True

@@ -86,7 +86,8 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
                          f"fingers moved, or the PIP joints bent")
     fixed = cal.correction.apply(geom)
     sensor_bg = _uniform_backgrounds(every, cal.correction.background_h)
-    if geom.n_fingers > 1:
+    anchoring = "rest" if geom.n_fingers > 1 else "uniform"
+    if anchoring == "rest":
         # several magnets: anchor the open hand, whose model error adds up over the fingers,
         # with each sensor's own rest reading (bench/pipeline.py 4/8: 6.8° → 4.1°)
         open_fit = predict_readings(fixed, np.zeros((geom.n_fingers, 3)))
@@ -104,7 +105,7 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
                  if np.any(cal.correction.sensor_delta[i] != 0)}
     return FitCalibration(cal.correction.gain, cal.correction.background_h, sensor_bg,
                           fingers, world, extra, sensor_positions=positions,
-                          sensor_background="rest" if geom.n_fingers > 1 else "uniform")
+                          sensor_background=anchoring)
 
 
 def _uniform_backgrounds(geom: Geometry, background_h: FloatArray) -> dict[str, FloatArray]:

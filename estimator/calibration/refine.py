@@ -37,10 +37,9 @@ STATE_SD_DEG = 3.0
 
 @dataclass(frozen=True)
 class Refined:
-    """The last estimate, the refined geometry, and a line for the user."""
+    """The last estimate and a line for the user (empty when the rig was not refined)."""
 
     result: EstimateResult
-    geometry: Geometry
     message: str
 
 
@@ -62,10 +61,11 @@ def refine_rig(geom: Geometry, t: FloatArray, y: FloatArray, mask: NDArray[np.bo
     if int(np.sum(np.all(np.isfinite(first.states), axis=(1, 2)))) < MIN_FRAMES:
         if progress is not None:
             progress(ROUNDS * n)
-        return Refined(first, geom, "")
+        return Refined(first, "")
     shape = (n, geom.n_sensors, 3)
     usable = mask.reshape(shape)
-    relative = y.reshape(shape) - predict_readings(geom, np.zeros((k, 3)))  # change from rest
+    relative = y.reshape(shape) - predict_readings(geom, np.zeros((k, 3)),
+                                                   options.model)  # change from rest
     noise = options.noise_ut or estimate_noise(y, mask)
     sd = np.radians(STATE_SD_DEG)
     priors = replace(default_priors(k), mcp_rad=sd, pip_rad=sd, abd_rad=sd)
@@ -76,13 +76,14 @@ def refine_rig(geom: Geometry, t: FloatArray, y: FloatArray, mask: NDArray[np.bo
         frames = used[solved]
         states = result.states[frames]
         cal = self_calibrate(geom, relative[frames], usable[frames], states, np.zeros(3), noise,
-                             priors, state_mean=states, anchored=True)
+                             priors, options.model, state_mean=states, anchored=True)
         geom = cal.correction.apply(geom)
-        readings = (relative + predict_readings(geom, np.zeros((k, 3)))).reshape(n, -1)
+        readings = (relative + predict_readings(geom, np.zeros((k, 3)), options.model)
+                    ).reshape(n, -1)
         result = estimate_sequence(compiled_model(geom, options.model), list(geom.fingers), t,
                                    np.ascontiguousarray(np.where(mask, readings, 0.0)),
                                    mask.astype(np.uint8), options, progress)
         residuals.append(float(np.nanmean(result.residual_ut)))
     steps = " → ".join(f"{r:.2f}" for r in residuals)
-    return Refined(result, geom, f"rig refined on this recording ({ROUNDS} rounds; "
+    return Refined(result, f"rig refined on this recording ({ROUNDS} rounds; "
                                  f"mean residual {steps} µT)")
