@@ -19,8 +19,9 @@ from numpy.typing import NDArray
 
 from estimator.calibration.fit import calibrate_fit
 from estimator.calibration.gesture import MAX_REST_SPREAD_UT, FitCalibration, apply_fit_to_rig
+from estimator.calibration.gesture_trace import knuckle_trace
 from estimator.calibration.iron import IronCalibration, apply_iron
-from estimator.calibration.iron_fit import MIN_COVERAGE, coverage, fit_iron
+from estimator.calibration.iron_fit import DIRECTION_CELLS, MIN_COVERAGE, fit_iron, visited_cells
 from estimator.errors import InputError
 from estimator.io.recording import Recording
 from estimator.model import geometry, predict_readings
@@ -73,14 +74,16 @@ def live_progress(kind: str, rec: Recording, rig: Rig | None,
     if rec.n_frames < 10:
         return out
     if kind == "iron":
-        out["coverage"] = {}
+        out["coverage"], out["directions"] = {}, {}
         for n, sid in enumerate(rec.sensor_ids):
             b = rec.raw[:, n][np.all(np.isfinite(rec.raw[:, n]), axis=1)]
-            if len(b) < 10:
-                out["coverage"][sid] = 0.0
-                continue
-            centre = 0.5 * (b.max(axis=0) + b.min(axis=0))  # the thesis' min/max offset
-            out["coverage"][sid] = round(coverage(b - centre), 3)
+            cells = np.zeros((0, 3))
+            if len(b) >= 10:
+                centre = 0.5 * (b.max(axis=0) + b.min(axis=0))  # the thesis' min/max offset
+                cells = visited_cells(b - centre)
+            out["coverage"][sid] = round(cells.shape[0] / DIRECTION_CELLS, 3)
+            out["directions"][sid] = np.round(cells, 3).tolist()  # for the coverage spheres
+        out["direction_cells"] = DIRECTION_CELLS
         out["required_coverage"] = MIN_COVERAGE
         out["ready"] = bool(min(out["coverage"].values()) >= MIN_COVERAGE)
     elif kind in ("gesture", "glide", "check"):
@@ -95,6 +98,12 @@ def live_progress(kind: str, rec: Recording, rig: Rig | None,
                          "peak_change_uT": round(float(np.nanmax(change)), 1)}
         if kind == "gesture":
             out["checks"]["bent"] = bool(np.nanmax(change) >= 5.0)
+            if rig is not None:  # the wearer's feedback: how far the knuckles bend now
+                trace = knuckle_trace(rec.t, y, rec.sensor_ids, rig)
+                out["knuckle"] = {"t": np.round(trace.t, 2).tolist(),
+                                  "mcp_deg": [None if not np.isfinite(v) else float(v)
+                                              for v in trace.mcp_deg],
+                                  "target_deg": 90.0}
     return out
 
 

@@ -34,7 +34,7 @@ IRON_METHODS: tuple[IronMethod, ...] = ("naive", "freescale", "ellipsoid")
 MIN_COVERAGE = 0.35
 #: A sensor with fewer complete readings is taken as dead and left out.
 MIN_READINGS = 20
-_CELLS = 100  # near-equal-area cells (Fibonacci points) for the coverage measure
+DIRECTION_CELLS = 100  # near-equal-area cells (Fibonacci points) for the coverage measure
 
 
 @dataclass(frozen=True)
@@ -63,17 +63,22 @@ def _fibonacci_sphere(n: int) -> FloatArray:
     return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=-1)
 
 
-_CENTRES = _fibonacci_sphere(_CELLS)
+_CENTRES = _fibonacci_sphere(DIRECTION_CELLS)
+
+
+def visited_cells(vectors: FloatArray) -> FloatArray:
+    """Unit centres (C, 3) of the direction cells that vectors (M, 3) visited (C ≤ 100)."""
+    norm = np.linalg.norm(vectors, axis=-1)
+    v = vectors[norm > 0] / norm[norm > 0, None]
+    if v.shape[0] == 0:
+        return np.zeros((0, 3))
+    cells: FloatArray = _CENTRES[np.unique(np.argmax(v @ _CENTRES.T, axis=1))]
+    return cells
 
 
 def coverage(vectors: FloatArray) -> float:
     """Share of the sphere of directions visited by vectors (M, 3), from 0 to 1."""
-    norm = np.linalg.norm(vectors, axis=-1)
-    v = vectors[norm > 0] / norm[norm > 0, None]
-    if v.shape[0] == 0:
-        return 0.0
-    cells = np.argmax(v @ _CENTRES.T, axis=1)
-    return float(np.unique(cells).size / _CELLS)
+    return float(visited_cells(vectors).shape[0] / DIRECTION_CELLS)
 
 
 def _fit_naive(b: FloatArray) -> tuple[FloatArray, FloatArray, float]:

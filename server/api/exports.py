@@ -11,6 +11,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from server.api.deps import DbDep, UserDep, visible_patient, visible_recording
+from server.api.marks import marks_of
 from server.audit import audit
 from server.exports.bvh import to_bvh
 from server.exports.c3d import to_c3d
@@ -103,6 +104,7 @@ def report(session_id: str, user: UserDep, db: DbDep,
     audit(db, user.username, "report", f"session:{rec.id}")
     out = session_report(session_data(db, rec, est, False))
     out["estimate_id"] = est.id
+    out["marks"] = [m.model_dump(mode="json") for m in marks_of(db, rec.id)]
     return out
 
 

@@ -193,6 +193,18 @@ class Share(Base):
     revoked_at: Mapped[datetime | None] = mapped_column(nullable=True)
 
 
+class Mark(Base):
+    """An event a clinician marked during (or after) a session, at a time on its device clock."""
+
+    __tablename__ = "marks"
+    id: Mapped[str] = mapped_column(String(32), primary_key=True, default=new_id)
+    recording_id: Mapped[str] = mapped_column(ForeignKey("recordings.id"), index=True)
+    t: Mapped[float] = mapped_column(Float)
+    label: Mapped[str] = mapped_column(String(200))
+    created_by: Mapped[str] = mapped_column(ForeignKey("users.id"))
+    created_at: Mapped[datetime] = mapped_column(default=now)
+
+
 class AuditEntry(Base):
     """Who read or changed what; rows are only ever inserted (a database trigger refuses
     updates and deletes)."""

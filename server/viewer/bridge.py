@@ -34,10 +34,16 @@ from server.viewer.hand import (
 
 log = logging.getLogger("maghand.viewer")
 HOST = "127.0.0.1"  # never anything else: viser has no authentication
-SKIN = (224, 186, 160)
-BONE_WIDTH, BONE_DEPTH = 0.016, 0.013
-#: rotates a cylinder's own axis (y, as in three.js) onto its frame's +x
-CYLINDER_ALONG_X = (float(np.cos(-np.pi / 4)), 0.0, 0.0, float(np.sin(-np.pi / 4)))
+SKIN, KNUCKLE = (224, 186, 160), (206, 160, 134)
+MAGNET, SENSOR = (50, 60, 200), (40, 160, 60)
+#: radii of the proximal, intermediate and distal segments (m)
+BONE_RADII = (0.0085, 0.0075, 0.0068)
+#: rotates a viser cylinder's own axis (z) onto its frame's +x: R_y(90°)
+CYLINDER_ALONG_X = (float(np.cos(np.pi / 4)), 0.0, float(np.sin(np.pi / 4)), 0.0)
+#: the initial camera, from the hand's centre (m): behind, to the side and above
+CAMERA_OFFSET = np.array([-0.12, -0.22, 0.16])
+#: the centre of a typical hand in the hand frame (m): the palm's front, between the knuckles
+TYPICAL_CENTRE = (0.025, 0.0, -0.015)
 
 
 def _free_port() -> int:
@@ -64,27 +70,33 @@ class HandScene:
                     frame.wxyz = q
 
 
+def _segment(scene: viser.SceneApi, name: str, length: float, radius: float) -> None:
+    """A finger segment along its frame's +x: a rounded rod and the joint's knuckle."""
+    scene.add_cylinder(f"{name}/bone", radius=radius, height=length, color=SKIN,
+                       position=(length / 2, 0.0, 0.0), wxyz=CYLINDER_ALONG_X)
+    scene.add_icosphere(f"{name}/knuckle", radius=radius * 1.15, color=KNUCKLE)
+
+
 def build_scene(client: viser.ClientHandle, hand: HandGeometry) -> HandScene:
-    """Palm, fingers (a frame and a box per segment), static thumb, magnets, sensors, camera."""
+    """Palm, fingers (a frame, a rod and a knuckle per segment), static thumb, magnets,
+    sensors and the camera, for this one client."""
     scene = client.scene
     scene.set_up_direction("+z")
     scene.add_box("/hand/palm", color=SKIN, dimensions=hand.palm_size,
-                  position=hand.palm_centre, opacity=0.85)
+                  position=hand.palm_centre, opacity=0.9)
     out = HandScene(client)
     for f in hand.fingers:
         parent, frames = f"/hand/{f.name}", []
         position: tuple[float, float, float] = f.mcp
-        for joint, length in zip(JOINT_NAMES, f.bones, strict=True):
+        for joint, length, radius in zip(JOINT_NAMES, f.bones, BONE_RADII, strict=True):
             parent = f"{parent}/{joint}"
-            frames.append(scene.add_frame(parent, position=position, axes_length=0.012,
-                                          axes_radius=0.0012))
-            scene.add_box(f"{parent}/bone", color=SKIN, position=(length / 2, 0.0, 0.0),
-                          dimensions=(length, BONE_WIDTH, BONE_DEPTH))
+            frames.append(scene.add_frame(parent, position=position, show_axes=False))
+            _segment(scene, parent, length, radius)
             position = (length, 0.0, 0.0)
         if f.has_magnet:
             along, lateral, dorsal = f.magnet_offset
             scene.add_cylinder(f"{parent}/magnet", radius=hand.magnet_diameter / 2,
-                               height=hand.magnet_length, color=(60, 60, 200),
+                               height=hand.magnet_length, color=MAGNET,
                                position=(f.bones[2] + along, lateral, dorsal),
                                wxyz=CYLINDER_ALONG_X)
         out.joints[f.name] = frames
@@ -93,16 +105,17 @@ def build_scene(client: viser.ClientHandle, hand: HandGeometry) -> HandScene:
         parent = f"{parent}/{JOINT_NAMES[i]}"
         wxyz = tuple(thumb_quaternion(hand.thumb_side)) if i == 0 else (1.0, 0.0, 0.0, 0.0)
         scene.add_frame(parent, position=position, wxyz=wxyz, show_axes=False)
-        scene.add_box(f"{parent}/bone", color=SKIN, position=(length / 2, 0.0, 0.0),
-                      dimensions=(length, BONE_WIDTH * 1.1, BONE_DEPTH * 1.1))
+        _segment(scene, parent, length, BONE_RADII[0] * 1.1)
         position = (length, 0.0, 0.0)
     for sensor_id, pos in hand.sensors:
-        scene.add_box(f"/bracket/{sensor_id}", color=(40, 160, 60), position=pos,
+        scene.add_box(f"/bracket/{sensor_id}", color=SENSOR, position=pos,
                       dimensions=(0.008, 0.008, 0.003))
         scene.add_label(f"/bracket/{sensor_id}/label", sensor_id, position=(0.0, 0.0, 0.006))
     centre = np.array(hand.palm_centre) + np.array([0.04, 0.0, 0.0])
+    # viser moves look_at with the position (the view direction is kept), so the position
+    # goes first and look_at after it turns the camera onto the hand
+    client.camera.position = tuple(centre + CAMERA_OFFSET)
     client.camera.look_at = tuple(centre)
-    client.camera.position = tuple(centre + np.array([-0.12, -0.22, 0.16]))
     return out
 
 
@@ -124,6 +137,12 @@ class ViewerBridge:
         # a small panel leaves the embedded view to the hand
         self.server.gui.configure_theme(control_width="small", show_logo=False,
                                         show_share_button=False)
+        # where a new client's camera starts and "Reset View" returns: a typical hand (the
+        # sessions' own rigs differ by millimetres); build_scene then centres on its rig
+        camera = self.server.initial_camera
+        camera.up = (0.0, 0.0, 1.0)
+        camera.look_at = TYPICAL_CENTRE
+        camera.position = tuple(np.array(TYPICAL_CENTRE) + CAMERA_OFFSET)
         self.server.on_client_connect(self._connected)
 
     def stop(self) -> None:

@@ -133,3 +133,30 @@ export class FingerPlots {
     for (const [f, plot] of Object.entries(this.plots)) plot.push(msg.t, (msg.fingers || {})[f] || {});
   }
 }
+
+/** A whole trace t (s) → value on a fixed y range, with a dashed target line (the wizard's
+ *  knuckle angle against 90°). */
+export function tracePlot(canvas, t, values, { title = "", target = null, yMin = -20, yMax = 120, unit = "°" } = {}) {
+  const { ctx, w, h } = setup(canvas);
+  const pad = { l: 34, r: 8, t: 16, b: 16 };
+  frame(ctx, w, h, pad, yMin, yMax, unit);
+  const t1 = Math.max(10, t.length ? t[t.length - 1] : 0);
+  const x = (s) => pad.l + (w - pad.l - pad.r) * s / t1;
+  const y = (v) => pad.t + (h - pad.t - pad.b) * (1 - (Math.min(Math.max(v, yMin), yMax) - yMin) / (yMax - yMin));
+  if (target !== null) {
+    ctx.strokeStyle = "#e0a000"; ctx.setLineDash([5, 4]); ctx.beginPath();
+    ctx.moveTo(pad.l, y(target)); ctx.lineTo(w - pad.r, y(target)); ctx.stroke(); ctx.setLineDash([]);
+    ctx.fillStyle = "#a07000"; ctx.fillText(`target ${target}${unit}`, w - pad.r - 70, y(target) - 3);
+  }
+  ctx.fillStyle = "#222"; ctx.font = "bold 12px sans-serif"; ctx.fillText(title, pad.l, 12);
+  ctx.strokeStyle = COLOURS[0]; ctx.lineWidth = 2; ctx.beginPath();
+  let drawing = false;
+  t.forEach((s, i) => {
+    const v = values[i];
+    if (typeof v !== "number") { drawing = false; return; }
+    if (drawing) ctx.lineTo(x(s), y(v)); else ctx.moveTo(x(s), y(v));
+    drawing = true;
+  });
+  ctx.stroke();
+  ctx.fillStyle = "#555"; ctx.font = "11px sans-serif"; ctx.fillText(`${Math.round(t1)} s`, w - pad.r - 24, h - 3);
+}

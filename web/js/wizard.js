@@ -2,7 +2,8 @@
 // check): start a take, poll it every 250 ms, finish, then accept or redo.
 import { api } from "./api.js";
 import { errorBox, fmt, h, onLeave, show, sleep } from "./dom.js";
-import { Trace } from "./plot.js";
+import { Trace, tracePlot } from "./plot.js";
+import { CoverageSphere, spin } from "./sphere.js";
 
 const TITLES = { iron: "Figure-eight iron calibration", gesture: "MCP-90° fitting gesture", check: "Environment check" };
 
@@ -20,12 +21,25 @@ export async function devicesPage() {
         : h("p", { class: "muted" }, "Create a patient with a hand profile first.")));
 }
 
-function coverageMeters(progress) {
-  const need = progress.required_coverage ?? 0.5;
-  return h("div", { class: "coverage" }, Object.entries(progress.coverage || {}).map(([sid, c]) => h("div", { class: "meter", "data-sensor": sid },
-    h("div", { class: "track", role: "meter", "aria-label": `${sid} coverage`, "aria-valuemin": 0, "aria-valuemax": 1, "aria-valuenow": c },
-      h("div", { class: "fill", style: `height:${Math.min(100, 100 * c)}%` }), h("div", { class: "need", style: `bottom:${100 * need}%` })),
-    h("div", {}, `${sid}: ${Math.round(100 * c)}%`))));
+/** Per sensor: a coverage sphere filling in, and its share against the required share. */
+class CoverageView {
+  constructor(el) { this.el = el; this.spheres = {}; this.labels = {}; }
+  update(progress) {
+    const need = progress.required_coverage ?? 0.5;
+    for (const [sid, c] of Object.entries(progress.coverage || {})) {
+      if (!this.spheres[sid]) {
+        const canvas = h("canvas", { width: 120, height: 120, class: "sphere", "aria-label": `${sid} directions seen` });
+        this.labels[sid] = h("div", { class: "track", role: "meter", "aria-label": `${sid} coverage`, "aria-valuemin": 0, "aria-valuemax": 1 });
+        this.el.append(h("div", { class: "meter", "data-sensor": sid }, canvas, this.labels[sid]));
+        this.spheres[sid] = new CoverageSphere(canvas, progress.direction_cells || 100);
+      }
+      this.spheres[sid].update((progress.directions || {})[sid]);
+      const label = this.labels[sid];
+      label.setAttribute("aria-valuenow", c);
+      label.className = `track ${c >= need ? "ok" : ""}`;
+      label.textContent = `${sid}: ${Math.round(100 * c)}% of ${Math.round(100 * need)}%`;
+    }
+  }
 }
 
 export async function wizardPage(patientId, kind) {
@@ -36,23 +50,35 @@ export async function wizardPage(patientId, kind) {
   const live = h("div", { class: "live" });
   const result = h("div", { class: "result", "aria-live": "polite" });
   const err = errorBox();
-  const canvas = h("canvas", { class: "small", "aria-label": "live trace of the readings" });
+  const canvas = h("canvas", { class: "small", "aria-label": kind === "gesture" ? "live trace of the knuckle angle" : "live trace of the readings" });
+  const hint = h("p");
   const startBtn = h("button", { type: "button" }, "Start");
   const finishBtn = h("button", { type: "button", disabled: true }, "Finish");
   const cancelBtn = h("button", { type: "button", class: "secondary", disabled: true }, "Cancel");
   let takeId = null, polling = false;
-  const trace = kind !== "iron" ? new Trace(canvas, kind === "check" ? "rest_spread" : "peak_change", { title: kind === "check" ? "rest spread (µT)" : "peak change (µT)" }) : null;
-  onLeave(() => { polling = false; });
+  const trace = kind === "check" ? new Trace(canvas, "rest_spread", { title: "rest spread (µT)" }) : null;
+  const coverage = new CoverageView(h("div", { class: "coverage" }));
+  const spinner = kind === "iron" ? spin(() => Object.values(coverage.spheres)) : null;
+  onLeave(() => { polling = false; if (spinner) spinner.stop(); });
 
   const render = (take) => {
     const p = take.progress;
     if (!p) return;
     steps.replaceChildren(...p.steps.map((s, i) => h("li", { class: s.done ? "done" : i === p.current_step ? "current" : "" }, `${s.instruction} (${s.seconds} s)`)));
     instruction.textContent = p.complete ? "All steps done: press Finish." : `Now: ${p.steps[p.current_step].instruction}`;
-    if (kind === "iron") live.replaceChildren(coverageMeters(p), h("p", {}, p.ready ? "Coverage is enough on every sensor." : "Keep turning the hand through a figure-eight."));
-    else if (p.checks) {
-      trace.push(p.elapsed_s, { peak_change: p.checks.peak_change_uT, rest_spread: p.checks.rest_spread_uT });
-      live.replaceChildren(h("p", {}, `peak change ${fmt(p.checks.peak_change_uT)} µT, rest spread ${fmt(p.checks.rest_spread_uT, 2)} µT`,
+    if (kind === "iron") {
+      coverage.update(p);
+      if (!live.contains(coverage.el)) live.replaceChildren(coverage.el, hint);
+      hint.textContent = p.ready ? "Coverage is enough on every sensor." : "Keep turning the hand through a figure-eight.";
+    } else if (p.checks) {
+      if (trace) trace.push(p.elapsed_s, { rest_spread: p.checks.rest_spread_uT });
+      if (p.knuckle) {
+        const vals = p.knuckle.mcp_deg.filter((v) => typeof v === "number");
+        const now = vals.length ? vals[vals.length - 1] : null;
+        canvas.dataset.knuckle = now === null ? "" : String(now);
+        tracePlot(canvas, p.knuckle.t, p.knuckle.mcp_deg, { title: `knuckle angle now ${fmt(now, 0)}°`, target: p.knuckle.target_deg });
+      }
+      live.replaceChildren(h("p", {}, `rest spread ${fmt(p.checks.rest_spread_uT, 2)} µT, readings moved up to ${fmt(p.checks.peak_change_uT)} µT`,
         p.checks.rest_still === false ? h("span", { class: "error" }, " — hold the hand still at rest") : ""));
     }
     finishBtn.disabled = !(p.complete && (kind !== "iron" || p.ready));
