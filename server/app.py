@@ -22,6 +22,7 @@ from server.api import (
     calibrations,
     devices,
     exports,
+    marks,
     patients,
     sessions,
     shares,
@@ -120,7 +121,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         headers: dict[str, Any] = dict(exc.headers or {})
         return JSONResponse({"detail": exc.detail}, status_code=exc.status_code, headers=headers)
 
-    for module in (auth, users, patients, devices, sessions, stream, exports, shares,
+    for module in (auth, users, patients, devices, sessions, marks, stream, exports, shares,
                    calibrations):
         app.include_router(module.router)
     app.include_router(viewer_routes.router)

@@ -46,6 +46,11 @@ class Settings(BaseSettings):
     #: run the offline re-estimate after a session stops
     final_estimate: bool = True
     lsl: bool = False
+    #: how long POST /api/devices/scan listens when the request does not say (s)
+    ble_scan_timeout_s: float = Field(default=4.0, ge=0.5, le=30)
+    #: "module:callable" returning a server.devices.ble.BleakBackends (a custom or fake radio);
+    #: empty: the platform's own bleak backend
+    ble_backend: str = ""
 
     @property
     def url(self) -> str:

@@ -1,4 +1,5 @@
-"""Share links: revoke one (its open viewers are disconnected at once), and the viewer page."""
+"""Share links: revoke one (its open viewers are disconnected at once), and the viewer page
+(live plots, the 3D hand, ROM so far and marks; no controls)."""
 
 from __future__ import annotations
 
@@ -43,8 +44,11 @@ VIEW_PAGE = """<!doctype html>
 <body><header class="top"><strong class="brand">MagHand</strong></header>
 <main id="share" data-token="{token}" data-session="{session}">
 <h1>Shared session (read-only) <span id="state">connecting…</span></h1>
-<section class="card"><h2>Joint angles (°)</h2><div id="plots" class="row"></div></section>
+<div class="row"><section class="card"><h2>Joint angles (°)</h2><div id="plots" class="row"></div></section>
+<section class="card"><h2>3D hand</h2><iframe class="viewer" title="3D hand"
+ src="/viewer/{session}/?token={token}"></iframe></section></div>
 <section class="card"><h2>Range of motion so far</h2><div id="rom"></div></section>
+<section class="card"><h2>Marked events</h2><ul id="marks"></ul></section>
 </main><script type="module" src="/js/share.js"></script></body></html>
 """
 

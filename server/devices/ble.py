@@ -56,14 +56,29 @@ class BleakBackends:
     client: type[BaseBleakClient]
 
 
+def scanner_args(service_uuids: list[str] | None,
+                 backend: BleakBackends | None) -> BleakScanner.ExtraArgs:
+    """bleak's scanner keyword arguments: a service filter, and the backend unless the
+    platform's own."""
+    kwargs: BleakScanner.ExtraArgs = {}
+    if service_uuids:
+        kwargs["service_uuids"] = service_uuids
+    if backend is not None:
+        kwargs["backend"] = backend.scanner
+    return kwargs
+
+
 class BleGlove:
-    """A bracket reached over BLE. Found by advertised `local_name` and/or `service_uuid`
-    (default: the MagHand service, or the RFduino service when `legacy`). Reconnects after a
-    drop waiting backoff_base · 2^k s (k = failed attempts so far), at most backoff_max s."""
+    """A bracket reached over BLE. Found by its `address` (MAC, or the UUID macOS reports),
+    advertised `local_name` and/or `service_uuid` (default: the MagHand service, or the RFduino
+    service when `legacy`). Reconnects after a drop waiting backoff_base · 2^k s (k = failed
+    attempts so far), at most backoff_max s. `rssi_dbm` is the signal of the latest
+    advertisement seen of it (at connect, or set by a scan), `seen_address` where it was."""
 
     kind = "ble"
 
-    def __init__(self, id: str, name: str | None = None, *, local_name: str | None = None,
+    def __init__(self, id: str, name: str | None = None, *, address: str | None = None,
+                 local_name: str | None = None,
                  service_uuid: str | None = None, legacy: bool = False, legacy_sensors: int = 4,
                  scan_timeout: float = 10.0, reply_timeout: float = 2.0, backoff_base: float = 0.5,
                  backoff_max: float = 30.0, queue_size: int = 4096,
@@ -75,7 +90,10 @@ class BleGlove:
             raise ValueError("scan_timeout, reply_timeout and queue_size must be positive")
         self.id = id
         self.name = name or local_name or id
+        self.address = address
         self.local_name = local_name
+        self.rssi_dbm: int | None = None
+        self.seen_address: str | None = address
         self.service_uuid = (service_uuid or (None if local_name else
                                               LEGACY_SERVICE_UUID if legacy else SERVICE_UUID))
         self.legacy = legacy
@@ -179,15 +197,13 @@ class BleGlove:
 
     async def _open(self) -> None:
         """Scan, connect, read the info, subscribe and START; the link is left closed on error."""
-        kwargs: BleakScanner.ExtraArgs = {}
-        if self.service_uuid is not None:
-            kwargs["service_uuids"] = [self.service_uuid]
-        if self.backend is not None:
-            kwargs["backend"] = self.backend.scanner
+        kwargs = scanner_args(None if self.service_uuid is None else [self.service_uuid],
+                              self.backend)
         device = await BleakScanner.find_device_by_filter(self._matches, self.scan_timeout, **kwargs)
         if device is None:
-            raise BleGloveError(f"{self.id}: no glove advertising name={self.local_name!r} "
-                                f"service={self.service_uuid!r} found within {self.scan_timeout} s")
+            raise BleGloveError(f"{self.id}: no glove at address={self.address!r} advertising "
+                                f"name={self.local_name!r} service={self.service_uuid!r} found "
+                                f"within {self.scan_timeout} s")
         client = BleakClient(device, self._on_disconnected, timeout=self.scan_timeout,
                              backend=None if self.backend is None else self.backend.client)
         self._client = client
@@ -243,11 +259,17 @@ class BleGlove:
         return reply
 
     def _matches(self, device: BLEDevice, adv: AdvertisementData) -> bool:
-        """Whether an advertisement is this glove's: the name and/or the service UUID match."""
+        """Whether an advertisement is this glove's: the address (any case), the name and/or
+        the service UUID match. A match records the advertisement's RSSI and address."""
+        if self.address is not None and device.address.lower() != self.address.lower():
+            return False
         if self.local_name is not None and self.local_name not in (adv.local_name, device.name):
             return False
-        return self.service_uuid is None or self.service_uuid.lower() in (
-            u.lower() for u in adv.service_uuids)
+        if self.service_uuid is not None and self.service_uuid.lower() not in (
+                u.lower() for u in adv.service_uuids):
+            return False
+        self.rssi_dbm, self.seen_address = adv.rssi, device.address
+        return True
 
     def _put(self, item: RawFrame | None) -> None:
         """Queue an item, dropping the oldest frame when the consumer lags far behind."""

@@ -1,4 +1,6 @@
-"""Everything running in the server process: the devices, the live recordings, the jobs."""
+"""Everything running in the server process: the devices, the live recordings, the jobs; BLE
+scans, gloves added while running (kept for the life of the process, not stored) and device
+checks, which claim a device as a recording does."""
 
 from __future__ import annotations
 
@@ -9,9 +11,12 @@ from typing import Any
 from sqlalchemy import select, update
 
 from server.devices.base import Activity, Device
+from server.devices.ble import BleGlove
+from server.devices.scan import Found, load_backends, scan
 from server.jobs.estimate import Jobs
 from server.live.fanout import Hub
 from server.live.lsl import device_rate, start_outlet
+from server.live.rate import CheckResult, RateMeter, check_device
 from server.live.session import Estimator, LiveRecording
 from server.settings import Settings
 from server.storage import models
@@ -21,7 +26,16 @@ log = logging.getLogger("maghand.live")
 
 
 class Busy(Exception):
-    """The device is used by another recording."""
+    """The device is used by another recording, or being checked; the message says which."""
+
+
+class DeviceExists(Exception):
+    """A device with that id is registered already."""
+
+
+def ble_device_id(address: str) -> str:
+    """The id of the glove at a BLE address: ble- and the address, lower case, without ':'."""
+    return "ble-" + address.lower().replace(":", "")
 
 
 class Manager:
@@ -31,6 +45,11 @@ class Manager:
         self.jobs = Jobs(db)
         self.running: dict[str, LiveRecording] = {}
         self._by_device: dict[str, str] = {}
+        self.ble_backends = load_backends(settings.ble_backend)
+        self._scan_lock = asyncio.Lock()  # one scan at a time; a second one waits
+        self._heard: dict[str, Found] = {}  # the last scan's gloves by lower-case address
+        self._checking: dict[str, RateMeter] = {}  # devices being checked now
+        self._checked_rate: dict[str, float] = {}  # the last check's rate per device
 
     def recover(self) -> int:
         """Recordings a killed server left running are interrupted; pending estimates resume."""
@@ -57,8 +76,8 @@ class Manager:
                     estimator: Estimator | None, estimate_id: str | None,
                     keep_frames: bool) -> LiveRecording:
         """Claim the device (Busy if taken), tell it what the wearer does, start recording."""
-        if device.id in self._by_device:
-            raise Busy(device.id)
+        if device.id in self._by_device or device.id in self._checking:
+            raise Busy(self._busy_message(device.id))
         live = LiveRecording(self.db, recording_id, device, self.hub, estimator=estimator,
                              estimate_id=estimate_id,
                              flush_interval_s=self.settings.flush_interval_s,
@@ -117,7 +136,75 @@ class Manager:
             except Exception:
                 log.exception("disconnecting %s", device.id)
 
+    def _busy_message(self, device_id: str) -> str:
+        rec = self._by_device.get(device_id)
+        if rec is not None:
+            return f"device '{device_id}' is in use by recording '{rec}'"
+        return f"device '{device_id}' is being checked"
+
+    # -- BLE gloves: scan, add, check -----------------------------------------------------
+    async def scan(self, timeout_s: float) -> list[tuple[Found, str | None]]:
+        """The gloves heard advertising, each with the id of its registered device (or None);
+        registered gloves heard take the new RSSI. BluetoothUnavailable without a radio."""
+        async with self._scan_lock:
+            found = await scan(timeout_s, self.ble_backends)
+        self._heard = {f.address.lower(): f for f in found}
+        out = []
+        for f in found:
+            glove = self._ble_at(f.address)
+            if glove is not None:
+                glove.rssi_dbm, glove.seen_address = f.rssi_dbm, f.address
+            out.append((f, None if glove is None else glove.id))
+        return out
+
+    def _ble_at(self, address: str) -> BleGlove | None:
+        for device in self.devices.values():
+            if isinstance(device, BleGlove) and device.seen_address is not None \
+                    and device.seen_address.lower() == address.lower():
+                return device
+        return None
+
+    def add_ble(self, address: str, name: str | None, legacy: bool) -> BleGlove:
+        """Register the glove at `address` (a scan's name and RSSI for it are kept);
+        DeviceExists when its id is taken."""
+        device_id = ble_device_id(address)
+        if device_id in self.devices:
+            raise DeviceExists(f"device '{device_id}' exists already "
+                               f"({self.devices[device_id].name})")
+        heard = self._heard.get(address.lower())
+        glove = BleGlove(device_id, name or (heard.name if heard else None), address=address,
+                         legacy=legacy, backend=self.ble_backends)
+        glove.rssi_dbm = heard.rssi_dbm if heard else None
+        self.devices[device_id] = glove
+        return glove
+
+    async def check(self, device: Device, seconds: float) -> CheckResult:
+        """Claim the device (Busy if a recording or another check has it), connect, read for
+        `seconds`, disconnect, release; ConnectFailed when it does not connect."""
+        if device.id in self._by_device or device.id in self._checking:
+            raise Busy(self._busy_message(device.id))
+        meter = RateMeter()
+        self._checking[device.id] = meter
+        try:
+            result = await check_device(device, seconds, meter)
+        finally:
+            del self._checking[device.id]
+        self._checked_rate[device.id] = result.rate_hz
+        return result
+
+    def _rate(self, device_id: str) -> float | None:
+        """Frames per second lately: the running recording's, a running check's, else the last
+        check's, else None."""
+        live = self.running.get(self._by_device.get(device_id, ""))
+        meter = live.rate if live is not None else self._checking.get(device_id)
+        rate = meter.rate_hz() if meter is not None else self._checked_rate.get(device_id)
+        return None if rate is None else round(rate, 2)
+
     def describe_device(self, device: Device) -> dict[str, Any]:
+        """What the device page shows; signal_dbm (BLE): the latest advertisement's RSSI."""
+        ble = device if isinstance(device, BleGlove) else None
         return {"id": device.id, "kind": device.kind, "name": device.name,
                 "status": str(device.status), "sensor_ids": list(device.sensor_ids),
-                "in_use_by": self._by_device.get(device.id)}
+                "in_use_by": self._by_device.get(device.id), "rate_hz": self._rate(device.id),
+                "signal_dbm": None if ble is None else ble.rssi_dbm,
+                "address": None if ble is None else ble.seen_address}

@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 from estimator.errors import InputError
 from server.devices.base import Device, DeviceStatus, RawFrame
 from server.live.fanout import Hub
+from server.live.rate import RateMeter
 from server.storage import models
 from server.storage.db import Database
 from server.storage.frames import STATUS_NAMES, FrameRow, PoseRow, insert_frames, insert_poses
@@ -76,10 +77,12 @@ class LiveRecording:
         self.flush_interval_s, self.max_lag = flush_interval_s, max_lag
         self.state = "running"
         self.received = 0
+        self.last_t = 0.0  # s since the first frame, device clock: the newest frame's
         self.device_gaps = 0
         self.live_skipped = 0
         self.poses_done = 0
         self.frames: list[RawFrame] | None = [] if keep_frames else None  # wizards read these
+        self.rate = RateMeter()  # frames per second received lately (the device page shows it)
         self._on_end = on_end
         self._frame_buf: list[FrameRow] = []
         self._stored = 0
@@ -174,7 +177,9 @@ class LiveRecording:
         self._last_device_seq = frame.seq
         seq = self.received
         self.received += 1
+        self.rate.tick()
         t = frame.t - self._t0
+        self.last_t = t
         with self._buf_lock:
             self._frame_buf.append(FrameRow(seq, t, frame.seq, frame.raw, frame.quaternion))
         if self.frames is None and self.estimator is None:

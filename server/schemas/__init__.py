@@ -3,10 +3,11 @@ never a secret)."""
 
 from __future__ import annotations
 
+import re
 from datetime import datetime
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 Role = Literal["admin", "clinician", "viewer"]
 
@@ -134,7 +135,8 @@ class SessionRead(BaseModel):
 
 
 class ShareCreate(BaseModel):
-    expires_in_minutes: int | None = Field(default=None, ge=1, le=60 * 24 * 90)
+    #: minutes until the link stops working (fractions allowed: 0.5 = 30 s); default 24 h
+    expires_in_minutes: float | None = Field(default=None, ge=0.1, le=60 * 24 * 90)
 
 
 class ShareRead(BaseModel):
@@ -157,3 +159,79 @@ class DeviceControl(BaseModel):
     drop_s: float | None = Field(default=None, gt=0, le=60)
     disturbance_uT: float | None = Field(default=None, ge=0, le=500)
     interference_uT: float | None = Field(default=None, ge=0, le=100)
+
+
+class DeviceScan(BaseModel):
+    """How long to listen for advertisements (s); the server's ble_scan_timeout_s if null."""
+
+    timeout_s: float | None = Field(default=None, ge=0.5, le=30)
+
+
+class FoundDevice(BaseModel):
+    """A glove heard advertising: `device_id` is its registered device, if any."""
+
+    address: str
+    name: str | None
+    rssi_dbm: int | None
+    legacy: bool
+    device_id: str | None
+
+
+class ScanRead(BaseModel):
+    found: list[FoundDevice]
+
+
+_MAC = r"[0-9A-Fa-f]{2}(:[0-9A-Fa-f]{2}){5}"
+_UUID = r"[0-9A-Fa-f]{8}-[0-9A-Fa-f]{4}-[0-9A-Fa-f]{4}-[0-9A-Fa-f]{4}-[0-9A-Fa-f]{12}"
+
+
+class BleDeviceCreate(BaseModel):
+    """A BLE glove to add, by its address: a MAC (Linux, Windows) or the UUID macOS reports."""
+
+    address: str
+    name: str | None = Field(default=None, min_length=1, max_length=100)
+    legacy: bool = False
+
+    @field_validator("address")
+    @classmethod
+    def _address(cls, value: str) -> str:
+        value = value.strip()
+        if not (re.fullmatch(_MAC, value) or re.fullmatch(_UUID, value)):
+            raise ValueError(f"'{value}' is not a BLE address: expected six hex pairs separated "
+                             "by ':' (AA:BB:CC:DD:EE:FF) or a UUID as macOS reports "
+                             "(12345678-9ABC-DEF0-1234-56789ABCDEF0)")
+        return value.upper()
+
+
+class DeviceRead(BaseModel):
+    """A device as GET /api/devices lists it; a simulated glove's page adds a few keys."""
+
+    model_config = ConfigDict(extra="allow")
+    id: str
+    kind: str
+    name: str
+    status: str
+    sensor_ids: list[str]
+    in_use_by: str | None
+    #: frames per second received lately (running recording or check), else the last check's
+    rate_hz: float | None
+    #: BLE: RSSI of the latest advertisement seen (dBm)
+    signal_dbm: int | None
+    address: str | None
+
+
+class DeviceCheck(BaseModel):
+    seconds: float = Field(default=2.0, ge=0.5, le=10)
+
+
+class CheckRead(BaseModel):
+    """What a check saw: frames in the window, per wall second, missing by sequence number."""
+
+    device_id: str
+    status: str
+    frames: int
+    rate_hz: float
+    lost: int
+    signal_dbm: int | None
+    sensor_ids: list[str]
+    message: str | None

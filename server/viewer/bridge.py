@@ -137,6 +137,7 @@ class ViewerBridge:
         # a small panel leaves the embedded view to the hand
         self.server.gui.configure_theme(control_width="small", show_logo=False,
                                         show_share_button=False)
+        self.server.gui.main_panel.minimize()
         # where a new client's camera starts and "Reset View" returns: a typical hand (the
         # sessions' own rigs differ by millimetres); build_scene then centres on its rig
         camera = self.server.initial_camera

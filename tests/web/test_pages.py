@@ -1,12 +1,13 @@
 """The clinician's pages in a real browser against a real server: log in, patient, caliper
-rig, both wizards, a live session whose plots move, stop, report, export, a share link; no
-page may raise a JavaScript error or log a console error."""
+rig, both wizards, a live session whose plots and 3D hand move, event marks, a share link that
+stops working once revoked, stop, report, every export, the session history, users; no page
+(nor the embedded 3D view) may raise a JavaScript error or log a console error."""
 
 from __future__ import annotations
 
 import csv
 import io
-import os
+import json
 import re
 from collections.abc import Iterator
 from pathlib import Path
@@ -15,12 +16,21 @@ from typing import Any
 import pytest
 
 from tests.server.live_server import ADMIN, LiveServer
+from tests.web.browser import (
+    ARGS,
+    CHROMIUM,
+    Errors,
+    canvas_pixels,
+    drawn_pixels,
+    hand_region,
+    needs_chromium,
+    open_3d_view,
+    shot,
+    sync_api,
+    wait_for_3d_motion,
+)
 
-sync_api = pytest.importorskip("playwright.sync_api")
-CHROMIUM = "/usr/bin/chromium"
-ROOT = Path(__file__).resolve().parents[2]
-SHOTS = ROOT / "docs" / "screenshots"
-pytestmark = pytest.mark.skipif(not os.path.exists(CHROMIUM), reason="no Chromium at /usr/bin")
+pytestmark = needs_chromium
 
 
 @pytest.fixture(scope="module")
@@ -33,67 +43,18 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
 @pytest.fixture(scope="module")
 def browser() -> Iterator[Any]:
     with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=[
-            "--no-sandbox", "--disable-gpu", "--disable-background-networking"])
+        b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
         yield b
         b.close()
 
 
-class Errors:
-    """JavaScript errors and console errors of a page (the 3D viewer's iframe is excluded:
-    another part of the project serves it)."""
-
-    def __init__(self, page: Any, provoked: tuple[str, ...] = ()) -> None:
-        """`provoked`: URL endings whose failed load the test causes on purpose (a wrong
-        password, a bad rig); Chromium logs those as console errors."""
-        self.seen: list[str] = []
-        self.provoked = provoked
-        page.on("pageerror", lambda e: self.seen.append(f"pageerror: {e}"))
-        page.on("console", self._console)
-
-    def _console(self, msg: Any) -> None:
-        where = (msg.location or {}).get("url", "")
-        expected = msg.text.startswith("Failed to load resource") and where.endswith(self.provoked)
-        if msg.type == "error" and "/viewer/" not in where and not expected:
-            self.seen.append(f"console: {msg.text} at {where}")
-
-    def check(self) -> None:
-        assert self.seen == [], self.seen
-
-
-def shot(page: Any, name: str) -> None:
-    SHOTS.mkdir(parents=True, exist_ok=True)
-    page.screenshot(path=str(SHOTS / f"{name}.png"))
-
-
-def canvas_pixels(page: Any, selector: str) -> str:
-    return str(page.eval_on_selector(selector, "c => c.toDataURL()"))
-
-
-def test_clinic_day_in_the_browser(server: LiveServer, browser: Any) -> None:
-    ctx = browser.new_context(viewport={"width": 1000, "height": 700}, accept_downloads=True)
-    page = ctx.new_page()
-    page.set_default_timeout(60_000)
-    errors = Errors(page, provoked=("/api/auth/token", "/rig"))
-
-    # log in through the form; a wrong password is shown first
-    page.goto(server.url + "/")
-    page.get_by_label("Username").fill(ADMIN[0])
-    page.get_by_label("Password").fill("wrong-password")
-    page.get_by_role("button", name="Log in").click()
-    sync_api.expect(page.get_by_role("alert")).to_contain_text("Log in failed")
-    page.get_by_label("Password").fill(ADMIN[1])
-    page.get_by_role("button", name="Log in").click()
-    sync_api.expect(page.get_by_role("heading", name="Patients")).to_be_visible()
-    assert page.evaluate("sessionStorage.getItem('maghand.token')")
-
-    # create a patient
+def rig_and_wizards(page: Any, server: LiveServer) -> str:
+    """Creates a patient, enters the rig (a bad bone first), runs both wizards to acceptance."""
     page.get_by_label("Name").fill("Ada Browser")
     page.get_by_role("button", name="Create patient").click()
     sync_api.expect(page.get_by_role("heading", name="Ada Browser")).to_be_visible()
-    patient_id = page.url.rsplit("/", 1)[1]
+    patient_id: str = page.url.rsplit("/", 1)[1]
 
-    # caliper rig: prefilled from the glove's suggestion; a bad bone is marked by the server
     page.get_by_role("button", name="Enter hand dimensions").click()
     bone = page.get_by_label("index proximal (mm)")
     sim = server.client(server.token()).get("/api/devices/sim").json()["suggested_rig"]
@@ -112,18 +73,23 @@ def test_clinic_day_in_the_browser(server: LiveServer, browser: Any) -> None:
     assert stored["fingers"]["index"]["bones_mm"][0] == pytest.approx(
         sim["fingers"]["index"]["bones_mm"][0])
 
-    # the two wizards, to acceptance
     for kind, title in (("iron", "Figure-eight iron calibration"),
                         ("gesture", "MCP-90° fitting gesture")):
         page.goto(f"{server.url}/#/patients/{patient_id}/wizard/{kind}")
         sync_api.expect(page.get_by_role("heading", name=title)).to_be_visible()
         page.get_by_role("button", name="Start").click()
-        if kind == "iron":
-            sync_api.expect(page.locator('[data-sensor="s0"]')).to_be_visible()
+        if kind == "iron":  # the spheres fill in as the bracket turns
+            sphere = page.locator('[data-sensor="s0"] canvas.sphere')
+            sync_api.expect(sphere).to_have_attribute("data-visited", re.compile(r"^[1-9]"))
+            early = int(sphere.get_attribute("data-visited") or 0)
         sync_api.expect(page.get_by_role("button", name="Finish")).to_be_enabled(timeout=60_000)
         if kind == "iron":
             fill = page.locator('[data-sensor="s0"] [role=meter]').get_attribute("aria-valuenow")
             assert fill is not None and float(fill) >= 0.5
+            assert int(sphere.get_attribute("data-visited") or 0) > early
+        else:  # the knuckle trace showed the bend the wearer was asked for (90°)
+            peak = page.locator("canvas[data-knuckle-max]").get_attribute("data-knuckle-max")
+            assert peak is not None and 70.0 <= float(peak) <= 110.0, peak
         shot(page, f"wizard-{kind}")
         page.get_by_role("button", name="Finish").click()
         sync_api.expect(page.get_by_text("Accepted: the calibration is stored.")).to_be_visible(
@@ -134,11 +100,33 @@ def test_clinic_day_in_the_browser(server: LiveServer, browser: Any) -> None:
              server.client(server.token()).get(f"/api/patients/{patient_id}").json()
              ["calibrations"]]
     assert kinds == ["iron", "fit"]
+    return patient_id
 
-    # a live session: the plot's pixels change; the device drops and comes back
+
+def test_clinic_day_in_the_browser(server: LiveServer, browser: Any) -> None:
+    ctx = browser.new_context(viewport={"width": 1280, "height": 900}, accept_downloads=True)
+    page = ctx.new_page()
+    page.set_default_timeout(60_000)
+    errors = Errors(page, provoked=("/api/auth/token", "/rig"))
+
+    # log in through the form; a wrong password is shown first
+    page.goto(server.url + "/")
+    page.get_by_label("Username").fill(ADMIN[0])
+    page.get_by_label("Password").fill("wrong-password")
+    page.get_by_role("button", name="Log in").click()
+    sync_api.expect(page.get_by_role("alert")).to_contain_text("Log in failed")
+    page.get_by_label("Password").fill(ADMIN[1])
+    page.get_by_role("button", name="Log in").click()
+    sync_api.expect(page.get_by_role("heading", name="Patients")).to_be_visible()
+    assert page.evaluate("sessionStorage.getItem('maghand.token')")
+
+    patient_id = rig_and_wizards(page, server)
+
+    # a live session: the plots and the 3D hand move; the device drops and comes back
     page.get_by_role("button", name="Start a live session").click()
     page.get_by_role("button", name="Start session").click()
     sync_api.expect(page.locator("#live-state")).to_have_text("live")
+    session_id = page.url.rsplit("/", 1)[1]
     plot = 'canvas[data-finger="index"]'
     page.wait_for_selector(plot)
     page.wait_for_timeout(500)
@@ -146,19 +134,28 @@ def test_clinic_day_in_the_browser(server: LiveServer, browser: Any) -> None:
     page.wait_for_timeout(700)
     assert canvas_pixels(page, plot) != before
     sync_api.expect(page.locator('[data-joint="index.mcp"]')).to_contain_text("°")
+    view = open_3d_view(page)
+    assert drawn_pixels(hand_region(view)) > 2000  # the hand is drawn, not an empty canvas
+    assert wait_for_3d_motion(view) > 0, "the 3D hand did not move while the finger moved"
     c = server.client(server.token())
     assert c.post("/api/devices/sim/simulate", json={"drop_s": 1.5}).status_code == 204
     # the lost state may last less than a poll of expect(): the page's event log keeps it
     sync_api.expect(page.locator('#events [data-event="device_lost"]')).to_have_count(1)
     sync_api.expect(page.locator('#events [data-event="device_resumed"]')).to_have_count(1)
     sync_api.expect(page.locator("#live-state")).to_have_text("live")
-    session_id = page.url.rsplit("/", 1)[1]
 
-    # a share link: a fresh context (no login) sees live plots and no controls
+    # an event mark: stored at the stream's time, listed, and drawn on the plots
+    page.get_by_label("Event").fill("pain at full flexion")
+    page.get_by_role("button", name="Mark an event").click()
+    sync_api.expect(page.locator('#marks [data-mark="pain at full flexion"]')).to_have_count(1)
+    stored = c.get(f"/api/sessions/{session_id}/marks").json()
+    assert [m["label"] for m in stored] == ["pain at full flexion"] and stored[0]["t"] > 0
+
+    # a share link: a fresh context (no login) sees live plots and the 3D hand, no controls
     page.get_by_role("button", name="Share a read-only link").click()
     url = page.locator("#share-link").get_attribute("href")
     assert url and "/view/" in url
-    viewer_ctx = browser.new_context(viewport={"width": 1000, "height": 700})
+    viewer_ctx = browser.new_context(viewport={"width": 1280, "height": 900})
     viewer = viewer_ctx.new_page()
     viewer_errors = Errors(viewer)
     viewer.goto(url)
@@ -168,17 +165,29 @@ def test_clinic_day_in_the_browser(server: LiveServer, browser: Any) -> None:
     first = canvas_pixels(viewer, plot)
     viewer.wait_for_timeout(700)
     assert canvas_pixels(viewer, plot) != first
-    assert viewer.get_by_role("button").count() == 0
+    shared_view = open_3d_view(viewer)
+    assert drawn_pixels(hand_region(shared_view)) > 2000
+    assert viewer.locator("main").get_by_role("button").count() == 0
     assert viewer.evaluate("sessionStorage.length") == 0
     shot(viewer, "share-view")
+    # the clinician revokes it: the viewer's page says so at once and keeps nothing live
+    share_item = page.locator("[data-share]").first
+    sync_api.expect(share_item).to_contain_text("active")
+    share_item.get_by_role("button", name="Revoke").click()
+    sync_api.expect(page.locator("[data-share]").first).to_contain_text("revoked")
+    sync_api.expect(viewer.locator("#state")).to_have_text("the share link ended")
+    sync_api.expect(viewer.locator("iframe.viewer")).to_have_count(0)
+    assert viewer.goto(url).status == 401
+    viewer_errors.seen = [e for e in viewer_errors.seen if "401" not in e]  # the refused reload
     viewer_errors.check()
     viewer_ctx.close()
 
     page.wait_for_timeout(1500)
+    page.locator("h1").scroll_into_view_if_needed()
     shot(page, "live-session")
     page.get_by_role("button", name="Stop session").click()
 
-    # the report: ROM bars against the normal ranges, TAM, progress, an export
+    # the report: ROM bars against the normal ranges, TAM, the mark, every export
     sync_api.expect(page.get_by_role("heading", name=re.compile("Range of motion report"))
                     ).to_be_visible()
     assert page.locator('[data-rom="index.mcp"] .bar .reached').count() == 1
@@ -186,16 +195,35 @@ def test_clinic_day_in_the_browser(server: LiveServer, browser: Any) -> None:
     sync_api.expect(page.locator(".tam")).to_contain_text("TAM")
     report = c.get(f"/api/sessions/{session_id}/report").json()
     assert report["fingers"]["index"]["tam"]["grade"] in page.locator(".tam").inner_text()
-    page.locator('canvas[data-progress="index"]').wait_for()
+    sync_api.expect(page.locator("#report-marks")).to_contain_text("pain at full flexion")
     shot(page, "report")
-    with page.expect_download() as info:
-        page.get_by_role("button", name="Export CSV").click()
-    path = info.value.path()
-    rows = list(csv.DictReader(io.StringIO(Path(path).read_text())))
+    downloads = {}
+    for fmt in ("CSV", "JSON", "BVH", "C3D", "FHIR"):
+        with page.expect_download() as info:
+            page.get_by_role("button", name=f"Export {fmt}").click()
+        downloads[fmt] = (info.value.suggested_filename, Path(info.value.path()).read_bytes())
+    rows = list(csv.DictReader(io.StringIO(downloads["CSV"][1].decode())))
     assert rows and "index_mcp" in rows[0] and "t" in rows[0]
-    assert info.value.suggested_filename.endswith(".csv")
+    exported = json.loads(downloads["JSON"][1])
+    assert exported["session"]["id"] == session_id and "index" in exported["fingers"]
+    assert len(exported["frames"]) == len(rows)
+    assert downloads["BVH"][1].startswith(b"HIERARCHY")
+    assert downloads["C3D"][1][1] == 0x50  # a C3D file's second byte
+    assert json.loads(downloads["FHIR"][1])["resourceType"] == "Bundle"
+    for fmt, (name, _) in downloads.items():
+        assert f".{fmt.lower()}" in name and name.startswith(f"session-{session_id}"), name
 
-    # admin: create a user and give them the patient; the other pages open
+    # the session history: the table links the report; the progress plots are drawn
+    page.goto(f"{server.url}/#/patients/{patient_id}/progress")
+    sync_api.expect(page.get_by_role("heading", level=1, name=re.compile("Session history"))
+                    ).to_be_visible()
+    sync_api.expect(page.locator(f'#history [data-session="{session_id}"]')).to_contain_text("°")
+    blank = page.evaluate("() => { const c = document.createElement('canvas'); c.width = 10; "
+                          "return c.toDataURL(); }")
+    assert canvas_pixels(page, 'canvas[data-arcs="index"]') != blank
+    shot(page, "history")
+
+    # admin: create a user and give them the patient; the devices page opens
     page.goto(f"{server.url}/#/users")
     page.get_by_label("New username").fill("clin1")
     page.get_by_label("New password").fill("clinician-pw-1")
@@ -207,11 +235,8 @@ def test_clinic_day_in_the_browser(server: LiveServer, browser: Any) -> None:
     sync_api.expect(page.get_by_text("clin1 may now see this patient.")).to_be_visible()
     clin = server.client(server.token("clin1", "clinician-pw-1"))
     assert [p["id"] for p in clin.get("/api/patients").json()] == [patient_id]
-    for route, heading in ((f"#/patients/{patient_id}/progress", "Progress"),
-                           ("#/devices", "Devices")):
-        page.goto(f"{server.url}/{route}")
-        sync_api.expect(page.get_by_role("heading", level=1, name=re.compile(heading))
-                        ).to_be_visible()
+    page.goto(f"{server.url}/#/devices")
+    sync_api.expect(page.get_by_role("heading", level=1, name="Devices")).to_be_visible()
     sync_api.expect(page.locator("[data-device=sim] .status")).not_to_be_empty()
     errors.check()
     ctx.close()

@@ -4,7 +4,14 @@
 const KEY = "maghand.token";
 
 export function token() { return sessionStorage.getItem(KEY); }
-export function setToken(t) { if (t) sessionStorage.setItem(KEY, t); else sessionStorage.removeItem(KEY); }
+export function setToken(t) { if (t) sessionStorage.setItem(KEY, t); else sessionStorage.removeItem(KEY); if (!t) user = null; }
+
+let user = null;
+/** The logged-in user ({username, role}) once the router has read it, else null. */
+export function me() { return user; }
+export function setMe(u) { user = u; }
+/** Whether the user may change things (clinicians and admins; viewers only read). */
+export function mayChange() { return !!user && user.role !== "viewer"; }
 
 /** An API error: the HTTP status and the server's `detail` line. */
 export class ApiError extends Error {

@@ -1,11 +1,10 @@
 // The clinician's single-page app: hash routes → page functions.
-import { api, setToken, token } from "./api.js";
+import { api, mayChange, setMe, setToken, token } from "./api.js";
 import { errorBox, field, h, leave, show } from "./dom.js";
 import { rigPage } from "./rig.js";
 import { devicesPage, wizardPage } from "./wizard.js";
-import { livePage, reportPage } from "./live.js";
-
-let me = null;
+import { livePage } from "./live.js";
+import { progressPage, reportPage } from "./report.js";
 
 async function loginPage() {
   const user = field("Username", { name: "username", autocomplete: "username", required: true });
@@ -17,7 +16,7 @@ async function loginPage() {
     try {
       const r = await api("/api/auth/token", { method: "POST", form: { username: user.input.value, password: pass.input.value } });
       setToken(r.data.access_token);
-      me = null;
+      currentUser = null;
       location.hash = "#/patients";
     } catch (x) { err.textContent = `Log in failed: ${x.message}`; }
   } }, user.label, pass.label, h("button", { type: "submit" }, "Log in"), err);
@@ -42,7 +41,7 @@ async function patientsPage() {
   } }, name.label, birth.label, h("label", {}, "Hand ", hand), h("button", { type: "submit" }, "Create patient"), err);
   show(h("h1", {}, "Patients"),
     h("section", { class: "card" }, h("table", {}, h("thead", {}, h("tr", {}, h("th", {}, "Name"), h("th", {}, "Hand"), h("th", {}, "Created"))), list)),
-    me && me.role !== "viewer" ? h("section", { class: "card" }, h("h2", {}, "New patient"), create) : "");
+    mayChange() ? h("section", { class: "card" }, h("h2", {}, "New patient"), create) : "");
   const r = await api("/api/patients");
   list.replaceChildren(...r.data.map((p) => h("tr", {},
     h("td", {}, h("a", { href: `#/patients/${p.id}` }, p.name)), h("td", {}, p.hand), h("td", {}, p.created_at.slice(0, 10)))));
@@ -59,18 +58,22 @@ async function patientPage(id) {
   const cals = h("table", {}, h("tr", {}, h("th", {}, "Kind"), h("th", {}, "Created"), h("th", {}, "Quality")),
     pt.calibrations.map((c) => h("tr", {}, h("td", {}, c.kind), h("td", {}, c.created_at.replace("T", " ").slice(0, 19)),
       h("td", {}, h("code", {}, JSON.stringify(c.quality).slice(0, 120))))));
-  const sess = h("table", {}, h("tr", {}, h("th", {}, "Started"), h("th", {}, "State"), h("th", {}, "Frames"), h("th", {}, "")),
-    sessions.data.map((s) => h("tr", {}, h("td", {}, s.started_at.replace("T", " ").slice(0, 19)), h("td", {}, s.state), h("td", {}, s.frame_count),
-      h("td", {}, s.state === "running" ? h("a", { href: `#/live/${s.id}` }, "Live view") : h("a", { href: `#/report/${s.id}` }, "Report")))));
+  const duration = (x) => x.stopped_at ? `${Math.round((Date.parse(x.stopped_at) - Date.parse(x.started_at)) / 1000)} s` : "—";
+  const sess = h("table", { id: "sessions" }, h("tr", {}, h("th", {}, "Started"), h("th", {}, "State"), h("th", {}, "Length"), h("th", {}, "Frames"), h("th", {}, "")),
+    sessions.data.map((x) => h("tr", { "data-session": x.id }, h("td", {}, x.started_at.replace("T", " ").slice(0, 19)), h("td", {}, x.state.replace("_", " ")),
+      h("td", {}, duration(x)), h("td", {}, x.frame_count),
+      h("td", {}, ["running", "device_lost"].includes(x.state) ? h("a", { href: `#/live/${x.id}` }, "Live view") : h("a", { href: `#/report/${x.id}` }, "Report")))));
+  if (!sessions.data.length) sess.append(h("tr", {}, h("td", { colspan: 5, class: "muted" }, "No sessions yet.")));
   const a = (href, text) => h("a", { href, class: "button-link" }, h("button", { type: "button", tabindex: -1 }, text));
+  const change = mayChange();
   show(h("h1", {}, pt.name), h("p", { class: "muted" }, `${pt.hand} hand${pt.birth_date ? `, born ${pt.birth_date}` : ""}`),
-    h("section", { class: "card" }, h("h2", {}, "Hand profile (rig)"), rigInfo, a(`#/patients/${id}/rig`, "Enter hand dimensions")),
-    h("section", { class: "card" }, h("h2", {}, "Calibrations"), cals, h("div", { class: "row" },
+    h("section", { class: "card" }, h("h2", {}, "Hand profile (rig)"), rigInfo, change ? a(`#/patients/${id}/rig`, "Enter hand dimensions") : ""),
+    h("section", { class: "card" }, h("h2", {}, "Calibrations"), cals, change ? h("div", { class: "row" },
       a(`#/patients/${id}/wizard/iron`, "Figure-eight iron calibration"), a(`#/patients/${id}/wizard/gesture`, "MCP-90° fitting gesture"),
-      a(`#/patients/${id}/wizard/check`, "Environment check"))),
-    h("section", { class: "card" }, h("h2", {}, "Sessions"), sess, a(`#/patients/${id}/live`, "Start a live session"), " ",
-      a(`#/patients/${id}/progress`, "Progress report")),
-    me && me.role !== "viewer" ? grantForm(id) : "");
+      a(`#/patients/${id}/wizard/check`, "Environment check")) : ""),
+    h("section", { class: "card" }, h("h2", {}, "Sessions"), sess, change ? a(`#/patients/${id}/live`, "Start a live session") : "", " ",
+      a(`#/patients/${id}/progress`, "Session history and progress")),
+    change ? grantForm(id) : "");
 }
 
 function grantForm(patientId) {
@@ -115,8 +118,8 @@ const ROUTES = [
   [/^#\/patients\/([^/]+)\/wizard\/(iron|gesture|check)$/, wizardPage],
   [/^#\/patients\/([^/]+)\/live$/, (id) => livePage(id, null)],
   [/^#\/live\/([^/]+)$/, (sid) => livePage(null, sid)],
-  [/^#\/patients\/([^/]+)\/progress$/, (id) => reportPage(null, id)],
-  [/^#\/report\/([^/]+)$/, (sid) => reportPage(sid, null)],
+  [/^#\/patients\/([^/]+)\/progress$/, progressPage],
+  [/^#\/report\/([^/]+)$/, reportPage],
   [/^#\/devices$/, devicesPage],
   [/^#\/users$/, usersPage],
 ];
@@ -126,10 +129,11 @@ async function route() {
   const hash = location.hash || "#/patients";
   if (!token() && hash !== "#/login") { location.hash = "#/login"; return; }
   document.getElementById("nav").hidden = !token();
-  if (token() && !me) {
-    try { me = (await api("/api/users/me")).data; } catch { return; }
-    document.getElementById("who").textContent = `${me.username} (${me.role})`;
-    document.getElementById("nav-users").hidden = me.role !== "admin";
+  if (token() && !currentUser) {
+    try { currentUser = (await api("/api/users/me")).data; } catch { return; }
+    setMe(currentUser);
+    document.getElementById("who").textContent = `${currentUser.username} (${currentUser.role})`;
+    document.getElementById("nav-users").hidden = currentUser.role !== "admin";
   }
   for (const [re, page] of ROUTES) {
     const m = re.exec(hash);
@@ -143,6 +147,7 @@ async function route() {
   show(h("h1", {}, "Not found"), h("p", {}, h("a", { href: "#/patients" }, "Patients")));
 }
 
-document.getElementById("logout").addEventListener("click", () => { setToken(null); me = null; location.hash = "#/login"; });
+let currentUser = null;
+document.getElementById("logout").addEventListener("click", () => { setToken(null); currentUser = null; location.hash = "#/login"; });
 window.addEventListener("hashchange", route);
 route();

@@ -34,6 +34,7 @@ export class LinePlot {
   constructor(canvas, names, { windowS = 10, yMin = -20, yMax = 110, unit = "°", title = "" } = {}) {
     Object.assign(this, { canvas, names, windowS, yMin, yMax, unit, title });
     this.data = names.map(() => []);
+    this.marks = [];
     this.pending = false;
     this.draw();
   }
@@ -47,6 +48,13 @@ export class LinePlot {
       while (this.data[i].length && this.data[i][0][0] < cut) this.data[i].shift();
     });
     this.last = t;
+    this.redraw();
+  }
+
+  /** A dashed vertical line at `t` with its label (an event mark). */
+  mark(t, label) { this.marks.push([t, label]); this.redraw(); }
+
+  redraw() {
     if (!this.pending) { this.pending = true; requestAnimationFrame(() => { this.pending = false; this.draw(); }); }
   }
 
@@ -58,6 +66,13 @@ export class LinePlot {
     const t1 = this.last ?? this.windowS, t0 = t1 - this.windowS;
     const x = (t) => pad.l + (w - pad.l - pad.r) * (t - t0) / this.windowS;
     const y = (v) => pad.t + (h - pad.t - pad.b) * (1 - (Math.min(Math.max(v, this.yMin), this.yMax) - this.yMin) / (this.yMax - this.yMin));
+    ctx.font = "10px sans-serif";
+    for (const [t, label] of this.marks) {
+      if (t < t0 || t > t1) continue;
+      ctx.strokeStyle = "#e76f51"; ctx.lineWidth = 1; ctx.setLineDash([3, 3]); ctx.beginPath();
+      ctx.moveTo(x(t), pad.t); ctx.lineTo(x(t), h - pad.b); ctx.stroke(); ctx.setLineDash([]);
+      ctx.fillStyle = "#b3472b"; ctx.fillText(label.slice(0, 18), x(t) + 2, pad.t + 10);
+    }
     this.names.forEach((n, i) => {
       ctx.strokeStyle = COLOURS[i % COLOURS.length]; ctx.lineWidth = 2; ctx.beginPath();
       let drawing = false;
@@ -89,12 +104,13 @@ export class Trace extends LinePlot {
   }
 }
 
-/** A small x–y plot of points [[label, value], ...] joined by a line (progress across sessions). */
-export function pointsPlot(canvas, points, { unit = "°", title = "", bands = [] } = {}) {
+/** A small plot across sessions: labels (x) and named series of values (null = not
+ *  measured), joined by lines, with dashed reference bands [[value, label]]. */
+export function pointsPlot(canvas, labels, series, { unit = "°", title = "", bands = [] } = {}) {
   const { ctx, w, h } = setup(canvas);
   const pad = { l: 40, r: 10, t: 18, b: 18 };
-  const values = points.map((p) => p[1]).filter((v) => typeof v === "number");
-  const yMax = Math.max(10, ...values, ...bands.map((b) => b[0])) * 1.1, yMin = 0;
+  const values = series.flatMap(([, vs]) => vs).filter((v) => typeof v === "number");
+  const yMax = Math.max(10, ...values, ...bands.map((b) => b[0])) * 1.1, yMin = Math.min(0, ...values);
   frame(ctx, w, h, pad, yMin, yMax, unit);
   const y = (v) => pad.t + (h - pad.t - pad.b) * (1 - (v - yMin) / (yMax - yMin));
   for (const [v, label] of bands) {
@@ -103,17 +119,29 @@ export function pointsPlot(canvas, points, { unit = "°", title = "", bands = []
     ctx.fillStyle = "#a07000"; ctx.fillText(label, w - pad.r - 60, y(v) - 3);
   }
   ctx.fillStyle = "#222"; ctx.font = "bold 12px sans-serif"; ctx.fillText(title, pad.l, 12);
-  const n = points.length;
+  const n = labels.length;
   const x = (i) => pad.l + (w - pad.l - pad.r) * (n > 1 ? i / (n - 1) : 0.5);
-  ctx.strokeStyle = COLOURS[0]; ctx.fillStyle = COLOURS[0]; ctx.lineWidth = 2; ctx.beginPath();
-  points.forEach(([, v], i) => { if (typeof v === "number") { if (i) ctx.lineTo(x(i), y(v)); else ctx.moveTo(x(i), y(v)); } });
-  ctx.stroke();
-  ctx.font = "10px sans-serif";
-  points.forEach(([label, v], i) => {
-    if (typeof v !== "number") return;
-    ctx.beginPath(); ctx.arc(x(i), y(v), 3, 0, 2 * Math.PI); ctx.fill();
-    ctx.fillText(label, Math.min(x(i) - 10, w - 60), h - 4);
+  let right = w - pad.r;
+  series.forEach(([name, vs], k) => {
+    const colour = COLOURS[k % COLOURS.length];
+    ctx.strokeStyle = colour; ctx.fillStyle = colour; ctx.lineWidth = 2; ctx.beginPath();
+    let drawing = false;
+    vs.forEach((v, i) => {
+      if (typeof v !== "number") { drawing = false; return; }
+      if (drawing) ctx.lineTo(x(i), y(v)); else ctx.moveTo(x(i), y(v));
+      drawing = true;
+    });
+    ctx.stroke();
+    vs.forEach((v, i) => { if (typeof v === "number") { ctx.beginPath(); ctx.arc(x(i), y(v), 3, 0, 2 * Math.PI); ctx.fill(); } });
+    if (series.length > 1) {  // legend, right-aligned
+      ctx.font = "11px sans-serif";
+      const label = name.toUpperCase();
+      right -= ctx.measureText(label).width + 8;
+      ctx.fillText(label, right, 12);
+    }
   });
+  ctx.fillStyle = "#555"; ctx.font = "10px sans-serif";
+  labels.forEach((label, i) => ctx.fillText(label, Math.min(x(i) - 10, w - 60), h - 4));
 }
 
 /** Live angle plots, one canvas per finger (MCP and PIP), fed by stream messages. */
@@ -132,6 +160,7 @@ export class FingerPlots {
   push(msg) {
     for (const [f, plot] of Object.entries(this.plots)) plot.push(msg.t, (msg.fingers || {})[f] || {});
   }
+  mark(t, label) { for (const plot of Object.values(this.plots)) plot.mark(t, label); }
 }
 
 /** A whole trace t (s) → value on a fixed y range, with a dashed target line (the wizard's

@@ -1,5 +1,5 @@
 // Follows a session's WebSocket stream: feeds the finger plots, keeps the ROM reached so far,
-// and shows the device state (live, device lost, stopped). Used by the live page and the share view.
+// shows the device state (live, device lost, stopped) and draws event marks on the plots. Used by the live page and the share view.
 import { streamUrl } from "./api.js";
 import { h } from "./dom.js";
 import { FingerPlots } from "./plot.js";
@@ -16,6 +16,7 @@ export function follow(sessionId, tok, { plotsEl, stateEl, romEl, onEvent = () =
   const ws = new WebSocket(streamUrl(sessionId, tok));
   ws.onmessage = (m) => {
     const msg = JSON.parse(m.data);
+    if (msg.event === "mark") { if (plots) plots.mark(msg.t, msg.label); onEvent(msg); return; }
     if (msg.event) {
       if (msg.event === "subscribed") { plots = new FingerPlots(plotsEl, msg.fingers); setState(msg.state === "device_lost" ? "device lost" : "live", msg.state === "device_lost" ? "state-lost" : "state-live"); }
       else if (msg.event === "device_lost") setState("device lost", "state-lost");
@@ -27,6 +28,7 @@ export function follow(sessionId, tok, { plotsEl, stateEl, romEl, onEvent = () =
     if (!plots) plots = new FingerPlots(plotsEl, Object.keys(msg.fingers || {}));
     if (stateEl.dataset.state !== "live") setState("live", "state-live");
     plots.push(msg);
+    handle.lastT = msg.t;
     for (const [f, a] of Object.entries(msg.fingers || {})) {
       rom[f] ??= {};
       for (const j of JOINTS) if (typeof a[j] === "number") {
@@ -36,9 +38,10 @@ export function follow(sessionId, tok, { plotsEl, stateEl, romEl, onEvent = () =
     }
     if (romEl && performance.now() - lastRom > 500) { lastRom = performance.now(); romEl.replaceChildren(romTable(rom)); }
   };
-  ws.onclose = (e) => { if (!closed) setState(e.code === 4401 ? "the share link ended" : "stream closed", "muted"); onEvent({ event: "closed" }); };
+  ws.onclose = (e) => { if (!closed) setState(e.code === 4401 ? "the share link ended" : "stream closed", "muted"); onEvent({ event: "closed", code: e.code }); };
   ws.onerror = () => {};
-  return { close() { closed = true; ws.close(); }, rom };
+  const handle = { close() { closed = true; ws.close(); }, rom, lastT: null, mark: (t, label) => plots && plots.mark(t, label) };
+  return handle;
 }
 
 function romTable(rom) {

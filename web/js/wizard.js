@@ -76,6 +76,7 @@ export async function wizardPage(patientId, kind) {
         const vals = p.knuckle.mcp_deg.filter((v) => typeof v === "number");
         const now = vals.length ? vals[vals.length - 1] : null;
         canvas.dataset.knuckle = now === null ? "" : String(now);
+        if (vals.length) canvas.dataset.knuckleMax = String(Math.max(...vals));
         tracePlot(canvas, p.knuckle.t, p.knuckle.mcp_deg, { title: `knuckle angle now ${fmt(now, 0)}°`, target: p.knuckle.target_deg });
       }
       live.replaceChildren(h("p", {}, `rest spread ${fmt(p.checks.rest_spread_uT, 2)} µT, readings moved up to ${fmt(p.checks.peak_change_uT)} µT`,

@@ -34,12 +34,15 @@ Props = list[CharacteristicPropertyName]
 class FakeBracket:
     """A bracket (v1, or the thesis' RFduino glove when `legacy`) sampling at rate_hz from
     the first connection on. `sent` holds (device seq, raw µT (N, 3)) of every frame actually
-    notified; frames sampled while no client listens are not sent, as on the real device."""
+    notified; frames sampled while no client listens are not sent, as on the real device.
+    `rssi` is the signal strength (dBm) its advertisements are heard with."""
 
     def __init__(self, address: str, name: str, *, legacy: bool = False, n_sensors: int = 4,
                  rate_hz: int = 200, first_seq: int = 0, first_ts_us: int = 0,
-                 service_uuid: str | None = None, sensor_ids: tuple[str, ...] | None = None) -> None:
+                 service_uuid: str | None = None, sensor_ids: tuple[str, ...] | None = None,
+                 rssi: int = -60) -> None:
         self.address, self.name, self.legacy, self.n = address, name, legacy, n_sensors
+        self.rssi = rssi
         self.service_uuid = service_uuid or (p.LEGACY_SERVICE_UUID if legacy else p.SERVICE_UUID)
         self.sensor_ids = sensor_ids or tuple(f"f{i}" for i in range(n_sensors))
         self.rate_hz, self.range_code = rate_hz, 1
@@ -166,9 +169,13 @@ class FakeBracket:
         return next(r.scale_ut for r in RANGES if r.code == self.range_code)
 
     async def _sample(self) -> None:
-        """The sampling loop: one frame per period, notified when someone listens."""
+        """The sampling loop: one frame per period (on a fixed schedule, so the rate does not
+        drift with the loop's latency), notified when someone listens."""
+        loop = asyncio.get_running_loop()
+        due = loop.time()
         while True:
-            await asyncio.sleep(1.0 / self.rate_hz)
+            due += 1.0 / self.rate_hz
+            await asyncio.sleep(max(0.0, due - loop.time()))
             raw = self.raw_for(self.seq)
             if self.legacy and p.LEGACY_DATA_UUID in self._subs:
                 for i in range(self.n):
@@ -204,7 +211,7 @@ class FakeScanner(BaseBleakScanner):
     async def _listen(self) -> None:
         while True:
             for b in self.air:
-                adv = AdvertisementData(b.name, {}, {}, [b.service_uuid], None, -60, ())
+                adv = AdvertisementData(b.name, {}, {}, [b.service_uuid], None, b.rssi, ())
                 if b.advertising and self.is_allowed_uuid(adv.service_uuids):
                     device = self.create_or_update_device(b.address, b.address, b.name, b, adv)
                     self.call_detection_callbacks(device, adv)
