@@ -35,8 +35,7 @@ def _prepare(db: Database, manager: Manager, user: models.User, kind: str, patie
                                 f"device_id: no device '{device_id}' (GET /api/devices)")
         busy = manager.device_busy(device_id)
         if busy:
-            raise HTTPException(status.HTTP_409_CONFLICT,
-                                f"device '{device_id}' is in use by recording '{busy}'")
+            raise HTTPException(status.HTTP_409_CONFLICT, busy)
         profile = latest_profile(s, patient.id)
         if profile is None and kind != "iron":
             raise HTTPException(status.HTTP_409_CONFLICT, "the patient has no hand profile yet: "

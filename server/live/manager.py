@@ -70,7 +70,10 @@ class Manager:
         return count
 
     def device_busy(self, device_id: str) -> str | None:
-        return self._by_device.get(device_id)
+        """Why the device cannot start a recording now (a recording or a check has it)."""
+        if device_id in self._by_device or device_id in self._checking:
+            return self._busy_message(device_id)
+        return None
 
     async def start(self, recording_id: str, device: Device, activity: Activity,
                     estimator: Estimator | None, estimate_id: str | None,

@@ -2,7 +2,8 @@
 import { api, mayChange, setMe, setToken, token } from "./api.js";
 import { errorBox, field, h, leave, show } from "./dom.js";
 import { rigPage } from "./rig.js";
-import { devicesPage, wizardPage } from "./wizard.js";
+import { devicesPage } from "./devices.js";
+import { wizardPage } from "./wizard.js";
 import { livePage } from "./live.js";
 import { progressPage, reportPage } from "./report.js";
 

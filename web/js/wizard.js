@@ -1,4 +1,4 @@
-// The device page and the calibration wizards (figure-eight iron, MCP-90° gesture, environment
+// The calibration wizards (figure-eight iron, MCP-90° gesture, environment
 // check): start a take, poll it every 250 ms, finish, then accept or redo.
 import { api } from "./api.js";
 import { errorBox, fmt, h, onLeave, show, sleep } from "./dom.js";
@@ -6,20 +6,6 @@ import { Trace, tracePlot } from "./plot.js";
 import { CoverageSphere, spin } from "./sphere.js";
 
 const TITLES = { iron: "Figure-eight iron calibration", gesture: "MCP-90° fitting gesture", check: "Environment check" };
-
-export async function devicesPage() {
-  const r = await api("/api/devices");
-  const patients = (await api("/api/patients")).data;
-  const pick = h("select", { name: "patient" }, patients.map((p) => h("option", { value: p.id }, p.name)));
-  show(h("h1", {}, "Devices"),
-    h("section", { class: "card" }, h("table", {}, h("tr", {}, h("th", {}, "Device"), h("th", {}, "Kind"), h("th", {}, "Status"), h("th", {}, "Sensors"), h("th", {}, "In use by")),
-      r.data.map((d) => h("tr", { "data-device": d.id }, h("td", {}, d.name), h("td", {}, d.kind), h("td", { class: "status" }, d.status),
-        h("td", {}, d.sensor_ids.join(", ")), h("td", {}, d.in_use_by || "—"))))),
-    h("section", { class: "card" }, h("h2", {}, "Environment check"),
-      patients.length ? h("p", {}, h("label", { class: "inline" }, "Patient ", pick),
-        h("button", { type: "button", onclick: () => { location.hash = `#/patients/${pick.value}/wizard/check`; } }, "Run the environment check"))
-        : h("p", { class: "muted" }, "Create a patient with a hand profile first.")));
-}
 
 /** Per sensor: a coverage sphere filling in, and its share against the required share. */
 class CoverageView {
