@@ -7,20 +7,13 @@ from __future__ import annotations
 import time
 from typing import Any
 
-import msgspec
 import numpy as np
 import pytest
-import viser
-import zstandard
-from viser._messages import ViewerCameraMessage
 from websockets.exceptions import ConnectionClosed, InvalidStatus
-from websockets.sync.client import ClientConnection, connect
 
 from tests.server.flow import new_patient, wait_until
 from tests.server.live_server import LiveServer
-
-PROTOCOL = f"viser-v{viser.__version__}"
-JOINTS = ("/hand/index/mcp", "/hand/index/mcp/pip", "/hand/index/mcp/pip/dip")
+from tests.server.viewer.client import JOINTS, PROTOCOL, decode, open_viewer
 
 
 @pytest.fixture(scope="module")
@@ -42,31 +35,6 @@ def world(server: LiveServer) -> dict[str, Any]:
         wait_until(lambda: c.get(f"/api/sessions/{b}").json()["live_poses"] > 5)
     return {"admin": admin, "a": a, "b": b, "share_a": share_a["token"],
             "revoked": revoked["token"]}
-
-
-def decode(frame: bytes) -> list[dict[str, Any]]:
-    """viser's server→client frame: 8-byte raw size, 8-byte compressed size, zstd msgpack."""
-    size = int.from_bytes(frame[:8], "little")
-    compressed = int.from_bytes(frame[8:16], "little")
-    inner = zstandard.ZstdDecompressor().decompress(frame[16:16 + compressed],
-                                                    max_output_size=size)
-    messages: list[dict[str, Any]] = msgspec.msgpack.decode(inner)["messages"]
-    return messages
-
-
-def camera_message() -> bytes:
-    """What a browser sends first; viser creates the client (and our scene) on it."""
-    msg = ViewerCameraMessage(wxyz=(1.0, 0.0, 0.0, 0.0), position=(0.0, 0.0, 1.0), fov=1.0,
-                              near=0.01, far=100.0, image_height=480, image_width=640,
-                              look_at=(0.0, 0.0, 0.0), up_direction=(0.0, 0.0, 1.0))
-    return bytes(msgspec.msgpack.encode(msg.as_serializable_dict()))
-
-
-def open_viewer(server: LiveServer, session_id: str, token: str) -> ClientConnection:
-    url = server.ws_url(f"/viewer/{session_id}/ws" + (f"?token={token}" if token else ""))
-    ws = connect(url, subprotocols=[PROTOCOL], max_size=None)  # type: ignore[list-item]
-    ws.send(camera_message())
-    return ws
 
 
 def test_page_is_viser_client_pointed_at_the_proxy(server: LiveServer,
