@@ -15,6 +15,7 @@ from typing import Any
 
 import pytest
 
+from tests.server.flow import wait_until
 from tests.server.live_server import ADMIN, LiveServer
 from tests.web.browser import (
     ARGS,
@@ -197,6 +198,9 @@ def test_clinic_day_in_the_browser(server: LiveServer, browser: Any) -> None:
     assert report["fingers"]["index"]["tam"]["grade"] in page.locator(".tam").inner_text()
     sync_api.expect(page.locator("#report-marks")).to_contain_text("pain at full flexion")
     shot(page, "report")
+    # the exports use the final (offline) poses once they exist: wait for them, so that every
+    # format below is made from the same poses
+    wait_until(lambda: c.get(f"/api/sessions/{session_id}").json()["poses"] == "final")
     downloads = {}
     for fmt in ("CSV", "JSON", "BVH", "C3D", "FHIR"):
         with page.expect_download() as info:
@@ -206,7 +210,7 @@ def test_clinic_day_in_the_browser(server: LiveServer, browser: Any) -> None:
     assert rows and "index_mcp" in rows[0] and "t" in rows[0]
     exported = json.loads(downloads["JSON"][1])
     assert exported["session"]["id"] == session_id and "index" in exported["fingers"]
-    assert len(exported["frames"]) == len(rows)
+    assert exported["poses"] == "final" and len(exported["frames"]) == len(rows)
     assert downloads["BVH"][1].startswith(b"HIERARCHY")
     assert downloads["C3D"][1][1] == 0x50  # a C3D file's second byte
     assert json.loads(downloads["FHIR"][1])["resourceType"] == "Bundle"
