@@ -1,6 +1,6 @@
 """The full pipeline on simulated gloves: calibrate iron → calibrate fit → estimate.
 
-    .venv/bin/python bench/pipeline.py [--seeds 0 1 2] [--scenario 1/4-still ...] [--quick]
+    .venv/bin/python bench/pipeline.py [--seeds 0 1 2] [--scenario 1/4-still ...] [--glide]
 
 Each scenario simulates one glove per seed (issue 3's imperfections: 0.5 µT noise, 0.16 µT
 quantisation, hard iron ±40 µT, soft iron ±3 %, caliper errors ±3 mm on bones and joint
@@ -76,9 +76,11 @@ class Takes:
     thesis_fit: FitCalibration | None
     test: Simulation
     fit_error: str
+    glide_fit: FitCalibration | None = None  # gesture + tendon glide (--glide)
 
 
-def make_takes(scenario: Scenario, seed: int, test_seconds: float | None = None) -> Takes:
+def make_takes(scenario: Scenario, seed: int, test_seconds: float | None = None,
+               glide: bool = False) -> Takes:
     rig = rig_with(scenario.sensors, scenario.fingers)
     rig = replace(rig, sensors=tuple(replace(s, range_ut=1200.0) for s in rig.sensors))
     opts = replace(GLOVE, seed=seed, imu=scenario.imu)
@@ -94,9 +96,16 @@ def make_takes(scenario: Scenario, seed: int, test_seconds: float | None = None)
         thesis = calibrate_fit(measured, gesture, iron, method="thesis")
     except InputError as exc:  # reported in the table, the other choices still run
         error = str(exc)
+    glide_fit = None
+    if glide and fit is not None:
+        take = simulate(rig, make_motion("glide", 50.0), opts).recording
+        try:
+            glide_fit = calibrate_fit(measured, gesture, iron, glide=take)
+        except InputError as exc:
+            error = f"with the glide: {exc}"
     test = simulate(rig, make_motion(scenario.motion, 50.0, test_seconds),
                     replace(opts, orientation=scenario.orientation))
-    return Takes(measured, iron, gesture, fit, thesis, test, error)
+    return Takes(measured, iron, gesture, fit, thesis, test, error, glide_fit)
 
 
 def errors(glove: Takes, fit: FitCalibration | None, options: EstimateOptions,
@@ -124,6 +133,7 @@ class Choice:
 
 CHOICES: list[Choice] = [
     Choice("self-calibration + smoother", lambda g: g.fit, EstimateOptions()),
+    Choice("  with the tendon glide", lambda g: g.glide_fit, EstimateOptions()),
     Choice("  without refinement on test", lambda g: g.fit, EstimateOptions(), refine=False,
            several=True),
     Choice("  without ab/ad prior", lambda g: g.fit, EstimateOptions(abd_prior_deg=None),
@@ -138,6 +148,8 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--scenario", nargs="+", help="names (default: all)")
     parser.add_argument("--seconds", type=float, help="test motion length (default: its own)")
+    parser.add_argument("--glide", action="store_true",
+                        help="also fit each glove with a tendon-glide recording")
     args = parser.parse_args()
     chosen = [s for s in SCENARIOS if not args.scenario or s.name in args.scenario]
     print(f"{'scenario':18} {'choice':30} {'mean':>5} {'MCP':>11} {'PIP':>11} {'abd':>11} "
@@ -145,7 +157,7 @@ def main() -> None:
     print(f"{'':18} {'':30} {'':>5} {'mean/p95':>11} {'mean/p95':>11} {'mean/p95':>11}")
     for scenario in chosen:
         start = time.perf_counter()
-        gloves = [make_takes(scenario, seed, args.seconds) for seed in args.seeds]
+        gloves = [make_takes(scenario, seed, args.seconds, args.glide) for seed in args.seeds]
         for g, seed in zip(gloves, args.seeds, strict=True):
             if g.fit_error:
                 print(f"{scenario.name:18} seed {seed}: fit rejected: {g.fit_error}")

@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from estimator.calibration.fit import calibrate_fit
 from estimator.calibration.gesture import MAX_REST_SPREAD_UT, FitCalibration, apply_fit_to_rig
 from estimator.calibration.gesture_trace import knuckle_trace
+from estimator.calibration.glide import segment_glide
 from estimator.calibration.iron import IronCalibration, apply_iron
 from estimator.calibration.iron_fit import DIRECTION_CELLS, MIN_COVERAGE, fit_iron, visited_cells
 from estimator.errors import InputError
@@ -53,6 +54,8 @@ class Result:
     data: dict[str, Any] | None
     quality: dict[str, Any]
     rejected: str = ""
+    #: a tendon glide's refit with the profile's gesture: the new fit calibration and quality
+    refit: tuple[dict[str, Any], dict[str, Any]] | None = None
 
 
 def steps_progress(kind: str, elapsed: float) -> dict[str, Any]:
@@ -116,8 +119,10 @@ def _calibrated(rec: Recording, rig: Rig | None, iron: IronCalibration | None) -
 
 
 def finish(kind: str, rec: Recording, rig: Rig | None, iron: IronCalibration | None,
-           fit: FitCalibration | None) -> Result:
-    """The take's result; a bad take is rejected with the reason and what to do."""
+           fit: FitCalibration | None, other: Recording | None = None) -> Result:
+    """The take's result; a bad take is rejected with the reason and what to do. `other`:
+    for a gesture the profile's latest tendon glide, for a glide its latest gesture; the fit
+    then uses both."""
     if rec.n_frames < 20:
         return Result(None, {}, "the take is too short: record until the steps are complete")
     try:
@@ -129,26 +134,70 @@ def finish(kind: str, rec: Recording, rig: Rig | None, iron: IronCalibration | N
                                           "field_uT": cal.field_ut})
         assert rig is not None
         if kind == "gesture":
-            fitted = calibrate_fit(rig, rec, iron)
-            data = fitted.to_dict()
-            return Result(data, {k: data[k] for k in ("residual_uT", "noise_uT", "gain")
-                                 if k in data})
+            return _fit_result(*_fit(rig, rec, iron, other))
         if kind == "glide":
-            return _glide(rec)
+            return _glide(rec, rig, iron, other)
         return _check(rec, rig, iron, fit)
     except InputError as exc:
         return Result(None, {}, exc.problem)
 
 
-def _glide(rec: Recording) -> Result:
+def _fit(rig: Rig, gesture: Recording, iron: IronCalibration | None,
+         glide: Recording | None) -> tuple[FitCalibration, str]:
+    """The gesture's fit, with the glide when one is given and usable; why it was left out."""
+    if glide is not None:
+        try:
+            return calibrate_fit(rig, gesture, iron, glide=glide), ""
+        except InputError as exc:
+            if exc.source != glide.source:
+                raise
+            return calibrate_fit(rig, gesture, iron), f"the tendon glide was not used: {exc.problem}"
+    return calibrate_fit(rig, gesture, iron), ""
+
+
+def _fit_result(fitted: FitCalibration, note: str) -> Result:
+    data = fitted.to_dict()
+    quality: dict[str, Any] = {k: data[k] for k in ("residual_uT", "noise_uT", "gain")
+                               if k in data}
+    glide = data.get("glide")
+    quality["with_glide"] = bool(isinstance(glide, dict) and glide.get("used"))
+    if isinstance(glide, dict) and not glide.get("used"):
+        note = note or f"the tendon glide was not used: {glide.get('reason')}"
+    if note:
+        quality["note"] = note
+    return Result(data, quality)
+
+
+def _glide(rec: Recording, rig: Rig, iron: IronCalibration | None,
+           gesture: Recording | None) -> Result:
+    """The glide is stored; with the profile's gesture, the fit is made again from both."""
     nominal = sum(s for _, s in GLIDE_STEPS)
     duration = float(rec.t[-1] - rec.t[0])
     if duration < 0.8 * nominal:
         return Result(None, {}, f"the take lasted {duration:.0f} s; the exercise takes about "
                       f"{nominal:.0f} s: do every pose twice")
+    y = _calibrated(rec, rig, iron)
+    noise = float(np.nanmedian(np.nanstd(y[:max(5, int(np.searchsorted(rec.t, rec.t[0] + 1.5)))],
+                                         axis=0)))
+    holds = segment_glide(rec.t, y, np.isfinite(y), noise, "the tendon glide")
+    quality: dict[str, Any] = {"duration_s": round(duration, 2),
+                               "holds": sum(h.name != "straight" for h in holds)}
+    refit = None
+    if gesture is not None:
+        fitted, note = _fit(rig, gesture, iron, rec)
+        if note:
+            return Result(None, {}, note)
+        made = _fit_result(fitted, "")
+        if made.quality["with_glide"]:
+            refit = (fitted.to_dict(), made.quality)
+        quality["refit"] = refit is not None
+        if "note" in made.quality:
+            quality["note"] = made.quality["note"]
     return Result({"version": 1, "kind": "tendon-glide", "frames": rec.n_frames,
-                   "duration_s": round(duration, 2), "poses": list(GLIDE_NAMES)},
-                  {"duration_s": round(duration, 2)})
+                   "duration_s": round(duration, 2), "poses": list(GLIDE_NAMES),
+                   "holds": [{"pose": h.name, "t": [round(float(rec.t[h.start] - rec.t[0]), 2),
+                                                    round(float(rec.t[h.end - 1] - rec.t[0]), 2)]}
+                             for h in holds]}, quality, refit=refit)
 
 
 def _check(rec: Recording, rig: Rig, iron: IronCalibration | None,

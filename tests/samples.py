@@ -5,7 +5,8 @@ same files (formats.md) that the tests make here: `make_ideal4` like sample-idea
 magnets, four sensors, the exact default rig, no noise), its readings computed by magpylib so
 that they come from another implementation of the physics, as the shared sample's do;
 `make_real1` like sample-real1 (the index magnet, four sensors, a simulated glove with noise,
-iron, the earth's field, a caliper rig, an off-axis magnet of lower remanence).
+iron, the earth's field, a caliper rig, an off-axis magnet of lower remanence; a figure-eight,
+a fitting gesture, a tendon glide and a test recording).
 """
 
 from __future__ import annotations
@@ -105,8 +106,9 @@ def make_ideal4(folder: Path) -> Path:
 
 def make_real1(folder: Path) -> Path:
     """sample-real1's counterpart: one simulated glove (REAL1_GLOVE) on the index finger, its
-    figure-eight (magnets off, all orientations), fitting gesture and a test motion (16 s of
-    random motion, then a fist twice) with the hand still; rig.json is the caliper rig.
+    figure-eight (magnets off, all orientations), fitting gesture, tendon glide and a test
+    motion (16 s of random motion, then a fist twice) with the hand still; rig.json is the
+    caliper rig.
 
     The true hand is not the example rig: its index MCP sits 4 mm further radial (+y), as a
     real hand is not lined up with the bracket. (In the example rig it is exactly in line with
@@ -120,9 +122,11 @@ def make_real1(folder: Path) -> Path:
     figure8 = simulate(hand, make_motion("figure8", RATE_HZ, 20.0),
                        replace(REAL1_GLOVE, orientation="figure8"))
     gesture = simulate(hand, make_motion("gesture", RATE_HZ, 14.0), REAL1_GLOVE)
+    glide = simulate(hand, make_motion("glide", RATE_HZ), REAL1_GLOVE)
     test = simulate(hand, _then(make_motion("random", RATE_HZ, 16.0),
                                 make_motion("fist", RATE_HZ, 8.0)), REAL1_GLOVE)
-    takes = {"figure8": figure8.recording, "gesture": gesture.recording, "test": test.recording}
+    takes = {"figure8": figure8.recording, "gesture": gesture.recording,
+             "glide": glide.recording, "test": test.recording}
     return write_sample(folder, test.measured_rig, takes, test.truth)
 
 

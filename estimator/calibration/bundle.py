@@ -39,7 +39,7 @@ class BundleResult:
 @dataclass(frozen=True)
 class GaussianPriors:
     """Gaussian priors: globals around global_mean with global_sd (G,); states around
-    state_mean (F, P; None: 0) with state_sd (P,), np.inf for none."""
+    state_mean (F, P; None: 0) with state_sd (P,) or, per frame, (F, P); np.inf for none."""
 
     global_mean: FloatArray
     global_sd: FloatArray
@@ -55,7 +55,7 @@ def solve_bundle(residuals: Residuals, linearise: Linearise, globals0: FloatArra
     ≤ upper (each (P,)). Residual functions get (g, X) with X (F, P)."""
     g, x = globals0.astype(float).copy(), np.clip(states0, lower, upper).astype(float)
     wg = 1.0 / priors.global_sd ** 2
-    wx = 1.0 / priors.state_sd ** 2
+    wx = np.broadcast_to(1.0 / priors.state_sd ** 2, x.shape)
     x_mean = np.zeros_like(x) if priors.state_mean is None else priors.state_mean
 
     def total(gv: FloatArray, xv: FloatArray, r: FloatArray | None = None) -> float:
@@ -72,7 +72,7 @@ def solve_bundle(residuals: Residuals, linearise: Linearise, globals0: FloatArra
     for it in range(1, max_iter + 1):
         hgg = np.einsum("fmi,fmj->ij", jg, jg) + np.diag(wg)
         hgx = np.einsum("fmi,fmj->fij", jg, jx)
-        hxx = np.einsum("fmi,fmj->fij", jx, jx) + np.diag(wx)
+        hxx = np.einsum("fmi,fmj->fij", jx, jx) + wx[:, :, None] * eye_p
         bg = np.einsum("fmi,fm->i", jg, r) + wg * (g - priors.global_mean)
         bx = np.einsum("fmi,fm->fi", jx, r) + wx * (x - x_mean)
         # held on a bound: the gradient points outwards

@@ -7,6 +7,7 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from estimator.calibration.gesture import FitCalibration, segment_gesture
+from estimator.calibration.glide import glide_frames
 from estimator.calibration.iron import IronCalibration
 from estimator.calibration.selfcal import Priors, default_priors, self_calibrate
 from estimator.errors import InputError
@@ -20,15 +21,22 @@ from estimator.solver.noise import estimate_noise
 FloatArray = NDArray[np.float64]
 MIN_FLEXION_DEG = 50.0
 MAX_FRAMES = 250  # gesture frames used by the bundle adjustment
+#: the fit with a tendon glide is kept while its RMS residual stays within this many times the
+#: noise (chosen on bench/pipeline.py --glide seeds 10, 11: 1/4 seed 10 at 2.5× improved
+#: 1.72° → 1.15°, seed 11 at 3.4× worsened 2.82° → 7.0°)
+GLIDE_MAX_RESIDUAL = 3.0
 
 
 FIT_METHODS = ("selfcal", "thesis")
 
 
 def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
-                  priors: Priors | None = None, method: str = "selfcal") -> FitCalibration:
+                  priors: Priors | None = None, method: str = "selfcal",
+                  glide: Recording | None = None) -> FitCalibration:
     """Fit calibration of the rig's magnet-wearing fingers from a fitting gesture: the rig
-    self-calibration, or the thesis' per-sensor, per-axis scale factors on the caliper rig."""
+    self-calibration, or the thesis' per-sensor, per-axis scale factors on the caliper rig.
+    A tendon-glide recording adds its held curled poses to the self-calibration, with the
+    exercise's nominal poses as loose priors (±GLIDE_SD_DEG)."""
     if method not in FIT_METHODS:
         raise InputError("--method", f"unknown fit method '{method}' (selfcal or thesis)")
     every = geometry(rig)
@@ -56,7 +64,8 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
     mask = meas.usable.reshape(n, -1).astype(np.uint8)
     noise = estimate_noise(y, mask.astype(bool))
     guess = estimate_sequence(compiled_model(geom), list(geom.fingers), rec.t,
-                              np.ascontiguousarray(y), np.ascontiguousarray(mask), EstimateOptions())
+                              np.ascontiguousarray(y), np.ascontiguousarray(mask),
+                              EstimateOptions())
     peak = np.degrees(np.nanmax(guess.states[:, :, 0], axis=0))
     weak = [f for f, p in zip(geom.fingers, peak, strict=True) if not p >= MIN_FLEXION_DEG]
     if weak:
@@ -78,8 +87,31 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
                               _world_field(rec, segments.rest, background_h), common, "thesis",
                               scales)
     used = np.unique(np.linspace(0, n - 1, min(n, MAX_FRAMES)).astype(int))
-    cal = self_calibrate(geom, meas.y[used], meas.usable[used], np.nan_to_num(guess.states[used]),
-                         background_h, noise, priors or default_priors(geom.n_fingers))
+    chosen = priors or default_priors(geom.n_fingers, glide is not None)
+    readings, usable, states = meas.y[used], meas.usable[used], np.nan_to_num(guess.states[used])
+    means = widths = None
+    if glide is not None:
+        held = glide_frames(rig, glide, every, alive, iron, noise, chosen)
+        widths = np.concatenate([np.broadcast_to(
+            np.array([chosen.mcp_rad, chosen.pip_rad, chosen.abd_rad]), states.shape),
+            held.widths])
+        readings = np.concatenate([readings, held.readings])
+        usable = np.concatenate([usable, held.usable])
+        means = np.concatenate([np.zeros_like(states), held.states])
+        states = np.concatenate([states, held.states])
+    cal = self_calibrate(geom, readings, usable, states, background_h, noise, chosen,
+                         state_mean=means, state_sd=widths)
+    if glide is not None and cal.residual_ut > GLIDE_MAX_RESIDUAL * noise:
+        # the curled poses do not fit the corrected rig (the model misses something there, or
+        # the fit found a wrong corner): keep what the gesture alone says, and say so
+        common["glide"] = {**held.summary, "used": False,
+                           "reason": f"residual {cal.residual_ut:.2f} µT with the glide, more "
+                                     f"than {GLIDE_MAX_RESIDUAL:g}× the noise ({noise:.2f} µT)"}
+        chosen = priors or default_priors(geom.n_fingers)
+        cal = self_calibrate(geom, meas.y[used], meas.usable[used],
+                             np.nan_to_num(guess.states[used]), background_h, noise, chosen)
+    elif glide is not None:
+        common["glide"] = {**held.summary, "used": True}
     if cal.residual_ut > 5.0 * noise + 1.0:
         raise InputError(rec.source, f"the gesture does not fit the rig (residual "
                          f"{cal.residual_ut:.2f} µT against noise {noise:.2f} µT): wrong "

@@ -23,6 +23,13 @@ from estimator.calibration.bundle import GaussianPriors, solve_bundle
 from estimator.model import FieldModel, Geometry, compiled_model, uniform_basis
 
 FloatArray = NDArray[np.float64]
+#: the step (m) of the finite differences over the rig corrections
+DIFF_STEP_M = 1e-6
+#: with a tendon glide, whose curled poses tell the bones apart: the priors on the bones and the
+#: magnets' offsets (m). bench/pipeline.py --glide, 4/8 seeds 10, 11: bones 0.5 mm 1.83°,
+#: 1.5 mm 1.86° (gesture only 2.27°); the wider one, nearer a caliper's real error, is kept
+GLIDE_BONE_M = 0.0015
+GLIDE_MAGNET_M = 0.002
 
 
 @dataclass(frozen=True)
@@ -52,9 +59,13 @@ class Priors:
     abd_rad: float = np.radians(5.0)
 
 
-def default_priors(n_fingers: int) -> Priors:
-    """The defaults, with the sensor positions held at the rig's values for one finger."""
-    return Priors() if n_fingers > 1 else replace(Priors(), sensor_m=0.0)
+def default_priors(n_fingers: int, glide: bool = False) -> Priors:
+    """The defaults, with the sensor positions held at the rig's values for one finger; with a
+    tendon glide, whose curled poses tell the bones apart, the bones and magnet offsets freer."""
+    priors = Priors() if n_fingers > 1 else replace(Priors(), sensor_m=0.0)
+    if glide:
+        priors = replace(priors, bone_m=GLIDE_BONE_M, magnet_m=GLIDE_MAGNET_M)
+    return priors
 
 
 @dataclass(frozen=True)
@@ -97,10 +108,12 @@ def self_calibrate(geom: Geometry, readings: FloatArray, usable: NDArray[np.bool
                    noise_ut: float, priors: Priors = Priors(),
                    model: FieldModel = "cylinder",
                    state_mean: FloatArray | None = None,
-                   anchored: bool = False) -> SelfCalibration:
+                   anchored: bool = False,
+                   state_sd: FloatArray | None = None) -> SelfCalibration:
     """Bundle adjustment. readings (F, N, 3) µT in sensor axes (iron-calibrated), usable
     (F, N, 3); initial_states (F, K, 3) rad; initial_background_h (3,) µT; state_mean
-    (F, K, 3) rad: where the states' priors are centred (None: 0). anchored: the readings
+    (F, K, 3) rad: where the states' priors are centred (None: 0); state_sd (F, K, 3) rad:
+    their widths per frame (None: the priors' MCP, PIP and ab/adduction σ). anchored: the readings
     are changes from the open hand (rest readings subtracted), so the model's open-hand
     readings are subtracted too and the uniform background is held at 0."""
     fit_sensors = priors.sensor_m > 0
@@ -113,11 +126,12 @@ def self_calibrate(geom: Geometry, readings: FloatArray, usable: NDArray[np.bool
                                 np.full(3 * k, priors.mcp_m),
                                 np.full(3 * k, priors.bone_m), np.full(2 * k, priors.magnet_m),
                                 np.full(n_sensor, priors.sensor_m)])
-    state_sd = np.tile([priors.mcp_rad, priors.pip_rad, priors.abd_rad], k)
+    widths = np.tile([priors.mcp_rad, priors.pip_rad, priors.abd_rad], k) if state_sd is None \
+        else state_sd.reshape(state_sd.shape[0], -1)
     g0 = np.concatenate([[0.0], initial_background_h, np.zeros(n_glob - 4)])
     x0 = initial_states.reshape(initial_states.shape[0], -1)
     fit = solve_bundle(problem.residuals, problem.linearise, g0, x0, geom.lower.ravel(),
-                       geom.upper.ravel(), GaussianPriors(g0.copy(), global_sd, state_sd,
+                       geom.upper.ravel(), GaussianPriors(g0.copy(), global_sd, widths,
                                                      None if state_mean is None else
                                                      state_mean.reshape(x0.shape)))
     corr = problem.correction(fit.globals)
@@ -184,11 +198,23 @@ class _Problem:
         jg = np.empty((*r.shape, g.size))
         jg[:, :, 0] = -magnets / (1.0 + g[0])  # the field is linear in the gain
         jg[:, :, 1:4] = -self.basis
-        for j in range(4, g.size):  # rig corrections: central differences
+        k = self.geom.n_fingers
+        for j in range(4, 4 + 8 * k):  # the hand's corrections: forward differences
             step = np.zeros_like(g)
-            step[j] = 1e-6
-            jg[:, :, j] = -(self._fields(self._model(g + step), xs)
-                            - self._fields(self._model(g - step), xs)) / 2e-6
+            step[j] = DIFF_STEP_M
+            jg[:, :, j] = -(self._fields(self._model(g + step), xs) - magnets) / DIFF_STEP_M
+        if self.fit_sensors:
+            # a sensor's readings depend on its own position only: moving every sensor along
+            # one axis at once gives all of their derivatives along it from one prediction
+            first = 4 + 8 * k
+            jg[:, :, first:] = 0.0
+            for axis in range(3):
+                step = np.zeros_like(g)
+                step[first + axis::3] = DIFF_STEP_M
+                moved = -(self._fields(self._model(g + step), xs) - magnets) / DIFF_STEP_M
+                for n in range(self.geom.n_sensors):
+                    rows = slice(3 * n, 3 * n + 3)
+                    jg[:, rows, first + 3 * n + axis] = moved[:, rows]
         jg *= self.weight[:, :, None]
         jx = -np.stack([model.jacobian(np.ascontiguousarray(s)) for s in xs])
         jx *= self.weight[:, :, None]

@@ -13,6 +13,7 @@ from estimator.calibration.gesture import save_fit
 from estimator.calibration.iron import load_iron, save_iron
 from estimator.calibration.iron_fit import IRON_METHODS, MIN_COVERAGE, fit_iron
 from estimator.cli.common import output_path
+from estimator.errors import InputError
 from estimator.io import read_recording
 from estimator.pipeline import usable_readings
 from estimator.rig import load_rig
@@ -40,6 +41,8 @@ def add_parser(sub: Any) -> None:
     fit.add_argument("recording", help="fitting-gesture recording CSV")
     fit.add_argument("--rig", required=True, help="rig JSON (caliper values are the priors)")
     fit.add_argument("--iron", help="iron calibration JSON")
+    fit.add_argument("--glide", help="tendon-glide recording CSV: its held curled poses tell "
+                     "the bones and magnet offsets apart (selfcal only)")
     fit.add_argument("-o", "--output", required=True, help="fit calibration JSON to write")
     fit.add_argument("--method", choices=FIT_METHODS, default="selfcal",
                      help="selfcal: rig self-calibration (default); thesis: per-sensor, per-axis "
@@ -53,14 +56,23 @@ def run_fit(args: argparse.Namespace) -> int:
     out = output_path(args.output, "fit calibration")
     rec = read_recording(args.recording, rig)
     iron = load_iron(args.iron, rig.sensor_ids) if args.iron else None
+    if args.glide and args.method != "selfcal":
+        raise InputError("--glide", "the tendon glide is used by the selfcal method only")
+    glide = read_recording(args.glide, rig) if args.glide else None
     if not args.quiet:
-        print("fitting the gesture (bundle adjustment over its frames) ...", file=sys.stderr)
-    fit = calibrate_fit(rig, rec, iron, method=args.method)
+        what = "the gesture and the glide" if glide else "the gesture"
+        print(f"fitting {what} (bundle adjustment over their frames) ...", file=sys.stderr)
+    fit = calibrate_fit(rig, rec, iron, method=args.method, glide=glide)
     save_fit(out, fit)
     if not args.quiet:
-        bends = len(fit.extra["segments"]["bends"])
+        bends = str(len(fit.extra["segments"]["bends"]))
         quality = (f"residual {fit.extra['residual_uT']:.2f} µT" if "residual_uT" in fit.extra
                    else "per-axis scale factors")
+        held = fit.extra.get("glide")
+        if isinstance(held, dict) and held.get("used"):
+            bends = f"{bends} + {sum(h['pose'] != 'straight' for h in held['holds'])} glide"
+        elif isinstance(held, dict):
+            print(f"warning: the tendon glide was not used: {held['reason']}", file=sys.stderr)
         print(f"fit ({fit.method}): {bends} bends; gain {fit.gain:.3f}; background "
               f"{np.linalg.norm(fit.background_h_ut):.1f} µT; {quality} (noise "
               f"{fit.extra['noise_uT']:.2f} µT)", file=sys.stderr)

@@ -4,11 +4,13 @@ calibration with its quality, or 422 with the reason and what to do) or cancel i
 from __future__ import annotations
 
 import asyncio
+from dataclasses import replace
 from datetime import UTC, datetime
 from typing import Any
 
 import numpy as np
 from fastapi import APIRouter, HTTPException, Request, Response, status
+from sqlalchemy import select
 
 from estimator.io.recording import Recording
 from server.api.deps import UserDep, visible_recording
@@ -117,14 +119,15 @@ async def cancel(take_id: str, request: Request, user: UserDep) -> dict[str, Any
 async def finish_take(take_id: str, request: Request, response: Response, user: UserDep,
                       wait: bool = False) -> dict[str, Any]:
     """Stops the take and computes its result; a rejected take answers 422 with the reason.
-    The gesture's fit takes seconds to a minute: unless `wait`, it answers 202 at once with the
+    The fit of a gesture or a tendon glide (made again with the profile's other one when it
+    exists) takes seconds to a minute: unless `wait`, it answers 202 at once with the
     state `fitting` (and the seconds spent so far on each GET) until it is `done` or
     `rejected` (the reason in `message`)."""
     kind = await _stop_take(request, user, take_id)
     db: Database = request.app.state.db
     manager: Manager = request.app.state.manager
-    if kind == "gesture" and not wait:
-        await asyncio.to_thread(_set_state, db, take_id, "fitting", "fitting the gesture")
+    if kind in PAIRED and not wait:
+        await asyncio.to_thread(_set_state, db, take_id, "fitting", f"fitting {SOURCES[kind]}")
         task = asyncio.create_task(asyncio.to_thread(_compute, db, manager, take_id, user))
         _fits.add(task)
         task.add_done_callback(_fits.discard)
@@ -135,6 +138,27 @@ async def finish_take(take_id: str, request: Request, response: Response, user: 
         raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT,
                             f"{described['kind']} take rejected: {result.rejected}")
     return described
+
+
+#: how the wizard's messages name a take
+SOURCES = {"iron": "the figure-eight", "gesture": "the fitting gesture",
+           "glide": "the tendon glide", "check": "the environment check"}
+#: the take the fit pairs with each kind: a gesture with a glide, a glide with a gesture
+PAIRED = {"gesture": "glide", "glide": "gesture"}
+
+
+def _other_take(s: Any, rec: models.Recording) -> Recording | None:
+    """The accepted take of the paired kind for the same hand profile, newest first."""
+    kind = PAIRED.get(rec.kind)
+    if kind is None or rec.profile_id is None:
+        return None
+    other = s.scalars(select(models.Recording).where(
+        models.Recording.kind == kind, models.Recording.state == "done",
+        models.Recording.profile_id == rec.profile_id)
+        .order_by(models.Recording.started_at.desc())).first()
+    if other is None:
+        return None
+    return replace(load_recording(s, other), source=SOURCES[kind])
 
 
 #: fits running in the background (kept referenced until they end)
@@ -154,11 +178,12 @@ def _compute(db: Database, manager: Manager, take_id: str,
     with db.session() as s:
         rec = s.get(models.Recording, take_id)
         assert rec is not None
-        taken = load_recording(s, rec)
+        taken = replace(load_recording(s, rec), source=SOURCES.get(rec.kind, rec.kind))
         inputs = _inputs(s, rec)
+        other = _other_take(s, rec)
     try:
         result = finish(rec.kind, taken, inputs.rig if inputs else None,
-                        inputs.iron if inputs else None, inputs.fit if inputs else None)
+                        inputs.iron if inputs else None, inputs.fit if inputs else None, other)
     except Exception as exc:  # a crash in the fit must not leave the take "fitting"
         result = Result(None, {}, f"the calibration failed: {exc}")
     with db.session() as s:
@@ -168,6 +193,11 @@ def _compute(db: Database, manager: Manager, take_id: str,
             s.add(models.Calibration(patient_id=rec.patient_id, kind=CALIBRATION_KIND[rec.kind],
                                      profile_id=rec.profile_id, recording_id=rec.id,
                                      data=result.data, quality=result.quality,
+                                     created_by=user.id))
+        if result.refit is not None:  # the glide made the fit again, with the gesture
+            s.add(models.Calibration(patient_id=rec.patient_id, kind="fit",
+                                     profile_id=rec.profile_id, recording_id=rec.id,
+                                     data=result.refit[0], quality=result.refit[1],
                                      created_by=user.id))
         rec.state = "rejected" if result.rejected else "done"
         rec.message = result.rejected or "accepted"

@@ -127,6 +127,19 @@ def test_wizards_cancel_redo_and_show_why_a_take_was_rejected(
     # the rejected gesture stored nothing; both checks are kept as a record of the room
     assert [k["kind"] for k in cals].count("fit") == 1
     assert [k["quality"]["ok"] for k in cals if k["kind"] == "check"] == [True, False]
+
+    # the tendon glide: accepted, and the fit is made again from the gesture and the glide
+    page.goto(f"{base}/glide")
+    sync_api.expect(page.get_by_role("heading", name="Tendon glide")).to_be_visible()
+    page.get_by_role("button", name="Start").click()
+    sync_api.expect(page.get_by_text("hook fist, hold").first).to_be_visible()
+    page.get_by_role("button", name="Finish").click(timeout=90_000)
+    sync_api.expect(page.get_by_text("Accepted: the calibration is stored.")).to_be_visible(
+        timeout=120_000)
+    sync_api.expect(page.locator("table.quality")).to_contain_text("refit")
+    cals = c.get(f"/api/patients/{patient['id']}").json()["calibrations"]
+    assert [k["kind"] for k in cals][-2:] == ["glide", "fit"]
+    assert cals[-1]["quality"]["with_glide"] is True
     errors.check()
 
 

@@ -1,11 +1,11 @@
-// The calibration wizards (figure-eight iron, MCP-90° gesture, environment
+// The calibration wizards (figure-eight iron, MCP-90° gesture, tendon glide, environment
 // check): start a take, poll it every 250 ms, finish, then accept or redo.
 import { api } from "./api.js";
 import { errorBox, fmt, h, onLeave, show, sleep } from "./dom.js";
 import { Trace, tracePlot } from "./plot.js";
 import { CoverageSphere, spin } from "./sphere.js";
 
-const TITLES = { iron: "Figure-eight iron calibration", gesture: "MCP-90° fitting gesture", check: "Environment check" };
+const TITLES = { iron: "Figure-eight iron calibration", gesture: "MCP-90° fitting gesture", glide: "Tendon glide", check: "Environment check" };
 
 /** Per sensor: a coverage sphere filling in, and its share against the required share. */
 class CoverageView {

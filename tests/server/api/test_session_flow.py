@@ -73,10 +73,14 @@ def test_wizards_store_calibrations_with_quality(server: LiveServer,
     with server.client(finished["token"]) as c:
         patient = c.get(f"/api/patients/{finished['patient']['id']}").json()
     kinds = [cal["kind"] for cal in patient["calibrations"]]
-    assert kinds == ["iron", "fit", "glide", "check"]
-    iron, fit = patient["calibrations"][0], patient["calibrations"][1]
+    # the tendon glide after the gesture makes the fit again from both
+    assert kinds == ["iron", "fit", "glide", "fit", "check"]
+    iron, fit, glide, refit = patient["calibrations"][:4]
     assert min(iron["quality"]["coverage"].values()) >= 0.35
-    assert fit["quality"]["residual_uT"] < 2.0
+    assert fit["quality"]["residual_uT"] < 2.0 and fit["quality"]["with_glide"] is False
+    assert glide["quality"]["holds"] == 6 and glide["quality"]["refit"] is True
+    assert refit["quality"]["with_glide"] is True and refit["quality"]["residual_uT"] < 2.0
+    assert finished["session"]["calibration"]["fit_id"] == refit["id"]  # the newest fit
     assert finished["check"]["quality"]["ok"] is True
     assert max(finished["check"]["quality"]["deviation_uT"].values()) < 5.0
 

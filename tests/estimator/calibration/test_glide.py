@@ -1,0 +1,84 @@
+"""The tendon glide: its holds found and named on simulated recordings (checked against the
+simulation's true poses), bad takes refused with the reason, and the fit that uses it."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from estimator.calibration.fit import calibrate_fit
+from estimator.calibration.glide import POSES_DEG, segment_glide
+from estimator.errors import InputError
+from estimator.io import read_poses, read_recording
+from estimator.model import geometry
+from estimator.pipeline import measurements
+from estimator.rig import Rig, default_rig
+from estimator.simulate import SimulationOptions, make_motion, simulate
+from tests.estimator.test_cli import run
+from tests.samples import Sample
+
+
+def test_holds_are_found_and_named_in_the_exercise_order() -> None:
+    rig = default_rig()
+    sim = simulate(rig, make_motion("glide", 50.0), SimulationOptions(noise_ut=0.5, seed=3))
+    rec = sim.recording
+    meas = measurements(rig, rec, geometry(rig), None)
+    holds = segment_glide(rec.t, meas.y, meas.usable, 0.5, "glide.csv")
+    names = [h.name for h in holds]
+    assert len(names) == 13 and set(names[0::2]) == {"straight"}
+    assert names[1::2] == ["hook fist", "full fist", "tabletop"] * 2
+    for hold in holds:  # every hold is within the simulated hand's reach of its nominal pose
+        true = sim.truth.angles[hold.start:hold.end, :, :2].mean(axis=0)  # degrees
+        nominal = np.array(POSES_DEG[hold.name])
+        assert np.all(np.abs(true - nominal) <= 20.0), (hold, true)
+        assert rec.t[hold.end - 1] - rec.t[hold.start] >= 0.8
+
+
+def test_a_gesture_is_not_a_glide() -> None:
+    rig = default_rig()
+    rec = simulate(rig, make_motion("gesture", 50.0, 14.0), SimulationOptions(noise_ut=0.5)
+                   ).recording
+    meas = measurements(rig, rec, geometry(rig), None)
+    with pytest.raises(InputError, match=r"glide\.csv.*(held|alternate)"):
+        segment_glide(rec.t, meas.y, meas.usable, 0.5, "glide.csv")
+
+
+def test_fit_with_the_glide_reports_its_holds_and_priors(example_rig: Rig) -> None:
+    one = replace(example_rig, magnets_on=("index",))
+    opts = SimulationOptions(noise_ut=0.5, earth_field_ut=48.0, seed=1)
+    gesture = simulate(one, make_motion("gesture", 50.0, 14.0), opts).recording
+    glide = simulate(one, make_motion("glide", 50.0), opts).recording
+    fit = calibrate_fit(one, gesture, None, glide=glide)
+    held = fit.extra["glide"]
+    assert [h["pose"] for h in held["holds"]][1::2] == ["hook fist", "full fist", "tabletop"] * 2
+    assert held["prior_sd_deg"] == 20.0 and held["used"] is True
+    assert fit.extra["residual_uT"] < 1.5
+    with pytest.raises(InputError, match="gesture"):  # a gesture given as the glide
+        calibrate_fit(one, gesture, None, glide=replace(gesture, source="gesture as glide"))
+
+
+def test_cli_fit_with_the_glide(real1: Sample, tmp_path: Path) -> None:
+    folder = real1.folder
+    iron, fit, poses = tmp_path / "iron.json", tmp_path / "fit.json", tmp_path / "poses.csv"
+    assert run("calibrate", "iron", folder / "figure8.csv", "-o", iron).returncode == 0
+    done = run("calibrate", "fit", folder / "gesture.csv", "--rig", folder / "rig.json",
+               "--iron", iron, "--glide", folder / "glide.csv", "-o", fit)
+    assert done.returncode == 0, done.stderr
+    assert "glide" in done.stderr
+    assert len(json.loads(fit.read_text())["glide"]["holds"]) == 13
+    done = run("estimate", folder / "test.csv", "--rig", folder / "rig.json", "--iron", iron,
+               "--fit", fit, "-o", poses)
+    assert done.returncode == 0, done.stderr
+    error = np.abs(read_poses(poses).angles - read_poses(folder / "truth.csv").angles)
+    assert np.nanmean(error[:, :, [0, 1, 3]]) <= real1.limit(own=1.15, shared=1.0)
+    bad = run("calibrate", "fit", folder / "gesture.csv", "--rig", folder / "rig.json",
+              "--glide", folder / "gesture.csv", "-o", tmp_path / "bad.json")
+    assert bad.returncode == 2 and "gesture.csv" in bad.stderr
+    thesis = run("calibrate", "fit", folder / "gesture.csv", "--rig", folder / "rig.json",
+                 "--glide", folder / "glide.csv", "--method", "thesis", "-o", tmp_path / "t.json")
+    assert thesis.returncode == 2 and "--glide" in thesis.stderr
+    assert read_recording(folder / "glide.csv").n_frames > 1000
