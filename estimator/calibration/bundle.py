@@ -115,3 +115,17 @@ def _damped_step(hgg: FloatArray, hgx: FloatArray, hxx: FloatArray, bg: FloatArr
     dg = -np.linalg.solve(schur, rhs)
     dx = -(inv_bx + np.einsum("fpg,g->fp", inv_hxg, dg))
     return dg, dx
+
+
+def frame_information(jg: FloatArray, jx: FloatArray, state_sd: FloatArray) -> FloatArray:
+    """Each frame's Gauss–Newton information on the globals with its own states eliminated,
+    (F, G, G), from ∂r/∂globals (F, M, G), ∂r/∂states (F, M, P) and the states' prior σ ((P,)
+    or (F, P)); summed over frames plus the globals' prior it is BundleResult.information
+    (bounds aside): summing a subset says what those frames alone tell."""
+    wx = np.broadcast_to(1.0 / state_sd ** 2, (jx.shape[0], jx.shape[2]))
+    hgg = np.einsum("fmi,fmj->fij", jg, jg)
+    hgx = np.einsum("fmi,fmj->fij", jg, jx)
+    hxx = np.einsum("fmi,fmj->fij", jx, jx) + wx[:, :, None] * np.eye(jx.shape[2])
+    out: FloatArray = hgg - np.einsum("fij,fjk->fik", hgx,
+                                      np.linalg.solve(hxx, np.swapaxes(hgx, 1, 2)))
+    return out

@@ -99,8 +99,10 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
         usable = np.concatenate([usable, held.usable])
         means = np.concatenate([np.zeros_like(states), held.states])
         states = np.concatenate([states, held.states])
+    groups = None if glide is None else {"gesture": slice(0, used.size),
+                                         "glide": slice(used.size, None)}
     cal = self_calibrate(geom, readings, usable, states, background_h, noise, chosen,
-                         state_mean=means, state_sd=widths)
+                         state_mean=means, state_sd=widths, groups=groups)
     if glide is not None and cal.residual_ut > GLIDE_MAX_RESIDUAL * noise:
         # the curled poses do not fit the corrected rig (the model misses something there, or
         # the fit found a wrong corner): keep what the gesture alone says, and say so
@@ -130,7 +132,9 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
                for i, name in enumerate(geom.fingers)}
     extra = {**common, "residual_uT": round(cal.residual_ut, 4),
              "identifiability": {k: {"value": round(float(v), 4), "sd": round(float(s), 4),
-                                     "prior_sd": None if not np.isfinite(p) else round(float(p), 4)}
+                                     "prior_sd": None if not np.isfinite(p) else round(float(p), 4),
+                                     **{f"sd_{group}_alone": _rounded(sds[k])
+                                        for group, sds in cal.group_sd.items()}}
                                  for k, (v, s, p) in cal.parameters.items()},
              }
     positions = {sid: _triple(fixed.sensor_positions[i]) for i, sid in enumerate(geom.sensor_ids)
@@ -170,6 +174,10 @@ def _thesis_scales(geom: Geometry, y: FloatArray, usable: NDArray[np.bool_],
     den = np.sum(np.where(ok, y * y, 0.0), axis=0)
     scale = np.where(den > 0, num / np.where(den > 0, den, 1.0), 1.0)
     return {sid: np.clip(scale[i], 0.2, 5.0) for i, sid in enumerate(geom.sensor_ids)}
+
+
+def _rounded(value: float) -> float | None:
+    return round(float(value), 4) if np.isfinite(value) else None
 
 
 def _triple(v: FloatArray) -> tuple[float, float, float]:

@@ -13,13 +13,13 @@ deviations say which corrections the gesture identified.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
 from estimator import _core
-from estimator.calibration.bundle import GaussianPriors, solve_bundle
+from estimator.calibration.bundle import GaussianPriors, frame_information, solve_bundle
 from estimator.model import FieldModel, Geometry, compiled_model, uniform_basis
 
 FloatArray = NDArray[np.float64]
@@ -100,6 +100,9 @@ class SelfCalibration:
     parameters: dict[str, tuple[float, float, float]]
     status: int
     message: str
+    #: per group of frames (self_calibrate's `groups`): each global's posterior sd from those
+    #: frames and the priors alone, display units — what that recording identified
+    group_sd: dict[str, dict[str, float]] = field(default_factory=dict)
 
 
 
@@ -109,13 +112,15 @@ def self_calibrate(geom: Geometry, readings: FloatArray, usable: NDArray[np.bool
                    model: FieldModel = "cylinder",
                    state_mean: FloatArray | None = None,
                    anchored: bool = False,
-                   state_sd: FloatArray | None = None) -> SelfCalibration:
+                   state_sd: FloatArray | None = None,
+                   groups: dict[str, slice] | None = None) -> SelfCalibration:
     """Bundle adjustment. readings (F, N, 3) µT in sensor axes (iron-calibrated), usable
     (F, N, 3); initial_states (F, K, 3) rad; initial_background_h (3,) µT; state_mean
     (F, K, 3) rad: where the states' priors are centred (None: 0); state_sd (F, K, 3) rad:
     their widths per frame (None: the priors' MCP, PIP and ab/adduction σ). anchored: the readings
     are changes from the open hand (rest readings subtracted), so the model's open-hand
-    readings are subtracted too and the uniform background is held at 0."""
+    readings are subtracted too and the uniform background is held at 0. groups: name → the
+    frames of one recording, for `group_sd`."""
     fit_sensors = priors.sensor_m > 0
     problem = _Problem(geom, readings, usable, noise_ut, model, fit_sensors, anchored)
     k = geom.n_fingers
@@ -142,8 +147,21 @@ def self_calibrate(geom: Geometry, readings: FloatArray, usable: NDArray[np.bool
     except np.linalg.LinAlgError:
         sd = np.full(n_glob, np.nan)
     message = "converged" if fit.status == 0 else "iteration limit reached"
+    report = _report(fit.globals, sd, global_sd, geom)
+    group_sd: dict[str, dict[str, float]] = {}
+    if groups:
+        _, jg, jx = problem.linearise(fit.globals, fit.states)
+        per_frame = frame_information(jg, jx, widths)
+        for name, frames in groups.items():
+            info = per_frame[frames].sum(axis=0) + np.diag(1.0 / global_sd ** 2)
+            try:
+                alone = np.sqrt(np.maximum(np.diag(np.linalg.inv(info)), 0.0))
+            except np.linalg.LinAlgError:
+                alone = np.full(n_glob, np.nan)
+            shown = _report(fit.globals, alone, global_sd, geom)
+            group_sd[name] = {key: value[1] for key, value in shown.items()}
     return SelfCalibration(corr, fit.states.reshape(initial_states.shape), residual,
-                           _report(fit.globals, sd, global_sd, geom), fit.status, message)
+                           report, fit.status, message, group_sd)
 
 
 class _Problem:

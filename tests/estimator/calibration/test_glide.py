@@ -57,6 +57,13 @@ def test_fit_with_the_glide_reports_its_holds_and_priors(example_rig: Rig) -> No
     assert [h["pose"] for h in held["holds"]][1::2] == ["hook fist", "full fist", "tabletop"] * 2
     assert held["prior_sd_deg"] == 20.0 and held["used"] is True
     assert fit.extra["residual_uT"] < 1.5
+    # what each recording identified: neither alone pins the middle bone down (its sd stays
+    # near the 1.5 mm prior), the two together do; both know at least as much as either
+    middle = fit.extra["identifiability"]["index_middle_mm"]
+    assert min(middle["sd_gesture_alone"], middle["sd_glide_alone"]) > 0.6 * middle["prior_sd"]
+    assert middle["sd"] < 0.3 * middle["prior_sd"], middle
+    for entry in fit.extra["identifiability"].values():
+        assert entry["sd"] <= min(entry["sd_gesture_alone"], entry["sd_glide_alone"]) + 1e-6
     with pytest.raises(InputError, match="gesture"):  # a gesture given as the glide
         calibrate_fit(one, gesture, None, glide=replace(gesture, source="gesture as glide"))
 
