@@ -89,3 +89,15 @@ def test_cli_fit_with_the_glide(real1: Sample, tmp_path: Path) -> None:
                  "--glide", folder / "glide.csv", "--method", "thesis", "-o", tmp_path / "t.json")
     assert thesis.returncode == 2 and "--glide" in thesis.stderr
     assert read_recording(folder / "glide.csv").n_frames > 1000
+
+
+def test_four_fingers_on_four_sensors_leave_the_glide_out() -> None:
+    """As many readings as unknowns: the glide is not used, and fit.json says why."""
+    rig = default_rig()
+    opts = SimulationOptions(noise_ut=0.5, earth_field_ut=48.0, seed=2)
+    gesture = simulate(rig, make_motion("gesture", 50.0, 14.0), opts).recording
+    glide = simulate(rig, make_motion("glide", 50.0), opts).recording
+    fit = calibrate_fit(rig, gesture, None, glide=glide)
+    assert fit.extra["glide"]["used"] is False
+    assert "two sensors per finger" in fit.extra["glide"]["reason"]
+    assert "sd_glide_alone" not in next(iter(fit.extra["identifiability"].values()))
