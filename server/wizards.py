@@ -29,6 +29,7 @@ from estimator.model import geometry, predict_readings
 from estimator.pipeline import usable_readings
 from estimator.rig import Rig
 from estimator.simulate.motions import GLIDE_POSES_DEG
+from estimator.solver.noise import estimate_noise
 
 FloatArray = NDArray[np.float64]
 #: nominal step plans (name, seconds): what the wearer is asked to do, in order
@@ -177,9 +178,10 @@ def _glide(rec: Recording, rig: Rig, iron: IronCalibration | None,
         return Result(None, {}, f"the take lasted {duration:.0f} s; the exercise takes about "
                       f"{nominal:.0f} s: do every pose twice")
     y = _calibrated(rec, rig, iron)
-    noise = float(np.nanmedian(np.nanstd(y[:max(5, int(np.searchsorted(rec.t, rec.t[0] + 1.5)))],
-                                         axis=0)))
-    holds = segment_glide(rec.t, y, np.isfinite(y), noise, "the tendon glide")
+    usable = np.isfinite(y)
+    noise = estimate_noise(np.where(usable, y, 0.0).reshape(rec.n_frames, -1),
+                           usable.reshape(rec.n_frames, -1))
+    holds = segment_glide(rec.t, y, usable, noise, "the tendon glide")
     quality: dict[str, Any] = {"duration_s": round(duration, 2),
                                "holds": sum(h.name != "straight" for h in holds)}
     refit = None
@@ -188,8 +190,8 @@ def _glide(rec: Recording, rig: Rig, iron: IronCalibration | None,
         if note:
             return Result(None, {}, note)
         made = _fit_result(fitted, "")
-        if made.quality["with_glide"]:
-            refit = (fitted.to_dict(), made.quality)
+        if made.quality["with_glide"] and made.data is not None:
+            refit = (made.data, made.quality)
         quality["refit"] = refit is not None
         if "note" in made.quality:
             quality["note"] = made.quality["note"]

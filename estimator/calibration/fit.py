@@ -87,9 +87,6 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
                               _world_field(rec, segments.rest, background_h), common, "thesis",
                               scales)
     used = np.unique(np.linspace(0, n - 1, min(n, MAX_FRAMES)).astype(int))
-    chosen = priors or default_priors(geom.n_fingers, glide is not None)
-    readings, usable, states = meas.y[used], meas.usable[used], np.nan_to_num(guess.states[used])
-    means = widths = None
     too_few = geom.n_fingers > 1 and geom.n_sensors < 2 * geom.n_fingers
     if glide is not None and too_few:
         # as many readings as the fingers' unknowns: the curled poses let every frame absorb
@@ -98,7 +95,9 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
                            "reason": f"{geom.n_sensors} sensors for {geom.n_fingers} fingers: "
                                      "the glide needs at least two sensors per finger"}
         glide = None
-        chosen = priors or default_priors(geom.n_fingers)
+    chosen = priors or default_priors(geom.n_fingers, glide is not None)
+    readings, usable, states = meas.y[used], meas.usable[used], np.nan_to_num(guess.states[used])
+    means = widths = None
     if glide is not None:
         held = glide_frames(rig, glide, every, alive, iron, noise, chosen)
         widths = np.concatenate([np.broadcast_to(

@@ -52,11 +52,12 @@ def segment_glide(t: FloatArray, y: FloatArray, usable: NDArray[np.bool_], noise
     ok = np.where(usable, y, np.nan)
     dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
     half = max(1, round(WINDOW_S / 2 / dt))
-    spread = np.full(t.size, np.inf)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        for f in range(half, t.size - half):
-            spread[f] = float(np.nanmax(np.nanstd(ok[f - half:f + half + 1], axis=0)))
+    spread = np.full(t.size, np.inf)  # the largest sd of a reading over the window centred there
+    if t.size > 2 * half:
+        windows = np.lib.stride_tricks.sliding_window_view(ok, 2 * half + 1, axis=0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            spread[half:t.size - half] = np.nanmax(np.nanstd(windows, axis=-1), axis=(1, 2))
     still = spread < max(3.0 * noise_ut, 1.0)
     runs: list[tuple[int, int]] = []
     f = 0
@@ -110,8 +111,7 @@ def glide_frames(rig: Rig, rec: Recording, geom_all: Geometry, alive: NDArray[np
     holds = segment_glide(rec.t, y, usable, noise_ut, rec.source)
     k = geom_all.n_fingers
     picked, states, widths = [], [], []
-    sd = np.radians([GLIDE_SD_DEG, GLIDE_SD_DEG, 0.0])
-    sd[2] = priors.abd_rad
+    sd = np.array([np.radians(GLIDE_SD_DEG), np.radians(GLIDE_SD_DEG), priors.abd_rad])
     for hold in holds:
         if hold.name == "straight":
             continue  # the gesture's rest already shows the open hand

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from datetime import datetime
 
 from fastapi import HTTPException, WebSocket, status
 from fastapi.responses import JSONResponse
 from sqlalchemy.orm import Session
 
 from server.api.deps import active_share, unauthorized, user_from_token, visible_recording
+from server.audit import audit
 from server.security import SHARE_PREFIX
 from server.settings import Settings
 from server.storage import models
@@ -26,6 +28,15 @@ class Caller:
             return self.user.username
         assert self.share is not None
         return f"share:{self.share.id}"
+
+    @property
+    def share_id(self) -> str | None:
+        return None if self.share is None else self.share.id
+
+    @property
+    def expires_at(self) -> datetime | None:
+        """When a share caller's link stops working (None for a user)."""
+        return None if self.share is None else self.share.expires_at
 
 
 def websocket_token(websocket: WebSocket, token: str | None) -> str | None:
@@ -64,3 +75,11 @@ def recording_caller(db: Session, settings: Settings, token: str | None,
         return Caller(None, share), rec
     user = user_from_token(db, settings, token)
     return Caller(user, None), visible_recording(db, user, recording_id)
+
+
+def watching(db: Session, settings: Settings, token: str | None,
+             recording_id: str) -> tuple[Caller, models.Recording]:
+    """recording_caller for a viewer (the live stream, the 3D view), audited as a watch."""
+    caller, rec = recording_caller(db, settings, token, recording_id)
+    audit(db, caller.name, "watch", f"session:{rec.id}")
+    return caller, rec

@@ -8,8 +8,7 @@ from datetime import datetime
 
 from fastapi import APIRouter, HTTPException, WebSocket, WebSocketDisconnect
 
-from server.api.access import recording_caller, refuse, still_shared, websocket_token
-from server.audit import audit
+from server.api.access import refuse, still_shared, watching, websocket_token
 from server.live.fanout import CLOSE, deliver
 from server.live.manager import Manager
 from server.settings import Settings
@@ -32,10 +31,8 @@ async def stream(websocket: WebSocket, session_id: str, token: str | None = None
 
     def authorise() -> tuple[str | None, datetime | None, str]:
         with db.session() as s:
-            caller, rec = recording_caller(s, settings, token, session_id)
-            audit(s, caller.name, "watch", f"session:{rec.id}")
-            share = caller.share
-            return (share.id if share else None), (share.expires_at if share else None), rec.state
+            caller, rec = watching(s, settings, token, session_id)
+            return caller.share_id, caller.expires_at, rec.state
     try:
         share_id, expires_at, state = await asyncio.to_thread(authorise)
     except HTTPException as exc:

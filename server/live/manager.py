@@ -79,8 +79,9 @@ class Manager:
                     estimator: Estimator | None, estimate_id: str | None,
                     keep_frames: bool) -> LiveRecording:
         """Claim the device (Busy if taken), tell it what the wearer does, start recording."""
-        if device.id in self._by_device or device.id in self._checking:
-            raise Busy(self._busy_message(device.id))
+        busy = self.device_busy(device.id)
+        if busy:
+            raise Busy(busy)
         live = LiveRecording(self.db, recording_id, device, self.hub, estimator=estimator,
                              estimate_id=estimate_id,
                              flush_interval_s=self.settings.flush_interval_s,
@@ -184,8 +185,9 @@ class Manager:
     async def check(self, device: Device, seconds: float) -> CheckResult:
         """Claim the device (Busy if a recording or another check has it), connect, read for
         `seconds`, disconnect, release; ConnectFailed when it does not connect."""
-        if device.id in self._by_device or device.id in self._checking:
-            raise Busy(self._busy_message(device.id))
+        busy = self.device_busy(device.id)
+        if busy:
+            raise Busy(busy)
         meter = RateMeter()
         self._checking[device.id] = meter
         try:

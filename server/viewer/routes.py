@@ -16,8 +16,7 @@ from fastapi import APIRouter, HTTPException, WebSocket, WebSocketDisconnect, st
 from fastapi.responses import HTMLResponse
 from websockets.asyncio.client import ClientConnection
 
-from server.api.access import recording_caller, refuse, still_shared, websocket_token
-from server.audit import audit
+from server.api.access import refuse, still_shared, watching, websocket_token
 from server.live.calibrated import load_inputs
 from server.live.fanout import CLOSE, Subscriber
 from server.live.manager import Manager
@@ -67,15 +66,12 @@ async def viewer_socket(websocket: WebSocket, session_id: str, token: str | None
 
     def authorise() -> tuple[str | None, datetime | None, HandGeometry]:
         with db.session() as s:
-            caller, rec = recording_caller(s, settings, token, session_id)
+            caller, rec = watching(s, settings, token, session_id)  # rolled back on a 409
             try:
                 rig = load_inputs(s, rec.profile_id, None, None).rig
             except LookupError as exc:
                 raise HTTPException(status.HTTP_409_CONFLICT, str(exc)) from exc
-            audit(s, caller.name, "watch", f"session:{rec.id}")
-            share = caller.share
-            return ((share.id if share else None), (share.expires_at if share else None),
-                    hand_geometry(rig))
+            return caller.share_id, caller.expires_at, hand_geometry(rig)
     try:
         share_id, expires_at, hand = await asyncio.to_thread(authorise)
     except HTTPException as exc:

@@ -11,9 +11,10 @@ from typing import Any
 
 import pytest
 
+from tests.server.devices import fake_radio
 from tests.server.flow import calibrated_patient, new_patient, wait_until
 from tests.server.live_server import LiveServer
-from tests.web.browser import ARGS, CHROMIUM, Errors, log_in, needs_chromium, shot, sync_api
+from tests.web.browser import Errors, log_in, needs_chromium, shot, sync_api
 
 pytestmark = needs_chromium
 VIEWER = ("viewer1", "viewer-pw-1")
@@ -22,17 +23,9 @@ VIEWER = ("viewer1", "viewer-pw-1")
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
     srv = LiveServer(tmp_path_factory.mktemp("web2") / "d", None,
-                     ble_backend="tests.server.devices.fake_radio:backends").start()
+                     ble_backend=fake_radio.SPEC).start()
     yield srv
     srv.stop()
-
-
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Any]:
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
-        yield b
-        b.close()
 
 
 @pytest.fixture(scope="module")

@@ -18,8 +18,6 @@ import pytest
 from tests.server.flow import wait_until
 from tests.server.live_server import ADMIN, LiveServer
 from tests.web.browser import (
-    ARGS,
-    CHROMIUM,
     Errors,
     canvas_pixels,
     drawn_pixels,
@@ -39,14 +37,6 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
     srv = LiveServer(tmp_path_factory.mktemp("web") / "d", None).start()
     yield srv
     srv.stop()
-
-
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Any]:
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
-        yield b
-        b.close()
 
 
 def rig_and_wizards(page: Any, server: LiveServer) -> str:

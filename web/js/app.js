@@ -1,6 +1,6 @@
 // The clinician's single-page app: hash routes → page functions.
 import { api, mayChange, setMe, setToken, token } from "./api.js";
-import { errorBox, field, h, leave, show } from "./dom.js";
+import { errorBox, field, h, leave, show, when } from "./dom.js";
 import { rigPage } from "./rig.js";
 import { devicesPage } from "./devices.js";
 import { wizardPage } from "./wizard.js";
@@ -57,11 +57,11 @@ async function patientPage(id) {
     ? h("p", {}, `Hand profile v${pt.profile.version}: ${Object.keys(rig.fingers).length} fingers, ${rig.sensors.length} sensors, magnets on ${rig.magnets_on.join(", ")}.`)
     : h("p", { class: "muted" }, "No hand profile yet: enter the caliper measurements first.");
   const cals = h("table", {}, h("tr", {}, h("th", {}, "Kind"), h("th", {}, "Created"), h("th", {}, "Quality")),
-    pt.calibrations.map((c) => h("tr", {}, h("td", {}, c.kind), h("td", {}, c.created_at.replace("T", " ").slice(0, 19)),
+    pt.calibrations.map((c) => h("tr", {}, h("td", {}, c.kind), h("td", {}, when(c.created_at, true)),
       h("td", {}, h("code", {}, JSON.stringify(c.quality).slice(0, 120))))));
   const duration = (x) => x.stopped_at ? `${Math.round((Date.parse(x.stopped_at) - Date.parse(x.started_at)) / 1000)} s` : "—";
   const sess = h("table", { id: "sessions" }, h("tr", {}, h("th", {}, "Started"), h("th", {}, "State"), h("th", {}, "Length"), h("th", {}, "Frames"), h("th", {}, "")),
-    sessions.data.map((x) => h("tr", { "data-session": x.id }, h("td", {}, x.started_at.replace("T", " ").slice(0, 19)), h("td", {}, x.state.replace("_", " ")),
+    sessions.data.map((x) => h("tr", { "data-session": x.id }, h("td", {}, when(x.started_at, true)), h("td", {}, x.state.replace("_", " ")),
       h("td", {}, duration(x)), h("td", {}, x.frame_count),
       h("td", {}, ["running", "device_lost"].includes(x.state) ? h("a", { href: `#/live/${x.id}` }, "Live view") : h("a", { href: `#/report/${x.id}` }, "Report")))));
   if (!sessions.data.length) sess.append(h("tr", {}, h("td", { colspan: 5, class: "muted" }, "No sessions yet.")));

@@ -36,3 +36,5 @@ export function leave() { if (cleanup) { const c = cleanup; cleanup = null; c();
 
 export const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 export const fmt = (v, d = 1) => (typeof v === "number" ? v.toFixed(d) : "—");
+/** An API timestamp (ISO 8601, UTC) as "YYYY-MM-DD HH:MM", or with `seconds` ":SS" too. */
+export const when = (iso, seconds = false) => iso.replace("T", " ").slice(0, seconds ? 19 : 16);

@@ -1,7 +1,7 @@
 // The live session page: start, the 3D hand, live joint-angle plots, ROM so far, stop, event
 // marks (stored with the session), share links (made, listed, revoked) and the device state.
 import { api, mayChange, token } from "./api.js";
-import { errorBox, fmt, h, onLeave, show } from "./dom.js";
+import { errorBox, fmt, h, onLeave, show, when } from "./dom.js";
 import { follow } from "./stream.js";
 
 const EXPIRY = [["60", "1 hour"], ["1440", "1 day"], ["10080", "1 week"]];
@@ -28,7 +28,7 @@ function shareCard(sessionId, err) {
   const refresh = async () => {
     const shares = (await api(`/api/sessions/${sessionId}/shares`)).data;
     list.replaceChildren(...shares.map((s) => h("li", { "data-share": s.id },
-      `${s.active ? "active" : s.revoked_at ? "revoked" : "expired"} · made ${s.created_at.slice(0, 16).replace("T", " ")} · until ${s.expires_at.slice(0, 16).replace("T", " ")} `,
+      `${s.active ? "active" : s.revoked_at ? "revoked" : "expired"} · made ${when(s.created_at)} · until ${when(s.expires_at)} `,
       s.active ? h("button", { type: "button", class: "secondary", onclick: async () => {
         try { await api(`/api/shares/${s.id}`, { method: "DELETE" }); await refresh(); } catch (x) { err.textContent = x.message; }
       } }, "Revoke") : "")));

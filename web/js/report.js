@@ -1,7 +1,7 @@
 // The ROM report of one session (bars against the normal ranges, TAM, marks, exports, print)
 // and a patient's session history with progress across sessions as plots.
 import { api, download } from "./api.js";
-import { errorBox, fmt, h, show } from "./dom.js";
+import { errorBox, fmt, h, show, when } from "./dom.js";
 import { pointsPlot } from "./plot.js";
 
 const EXPORTS = [["csv", "CSV"], ["json", "JSON"], ["bvh", "BVH"], ["c3d", "C3D"], ["fhir", "FHIR"]];
@@ -20,7 +20,7 @@ export async function reportPage(sessionId) {
   const err = errorBox();
   const rep = (await api(`/api/sessions/${sessionId}/report`)).data;
   const patient = (await api(`/api/patients/${rep.patient_id}`)).data;
-  const body = [h("p", { class: "muted" }, `Session of ${rep.started_at.replace("T", " ").slice(0, 16)}, ${rep.n_frames} frames, ${rep.poses} poses. ${rep.sign_convention}.`)];
+  const body = [h("p", { class: "muted" }, `Session of ${when(rep.started_at)}, ${rep.n_frames} frames, ${rep.poses} poses. ${rep.sign_convention}.`)];
   for (const [f, fr] of Object.entries(rep.fingers)) {
     const rows = Object.entries(fr.joints).filter(([j]) => j !== "abd").map(([j, jt]) => h("tr", { "data-rom": `${f}.${j}` },
       h("th", {}, j.toUpperCase()), h("td", {}, `${fmt(jt.min)}° to ${fmt(jt.max)}°`), h("td", {}, `arc ${fmt(jt.arc)}°`),
@@ -49,10 +49,10 @@ export async function progressPage(patientId) {
     show(h("h1", {}, `Session history — ${patient.name}`), h("p", { class: "muted" }, x.message));
     return;
   }
-  const labels = prog.sessions.map((s) => s.started_at.slice(5, 16).replace("T", " "));
+  const labels = prog.sessions.map((s) => when(s.started_at).slice(5));
   const fingers = Object.entries(prog.fingers);
   const history = h("table", { id: "history" }, h("tr", {}, h("th", {}, "Session"), fingers.map(([f]) => h("th", {}, `${f} TAM`)), h("th", {}, "")),
-    prog.sessions.map((s, i) => h("tr", { "data-session": s.session_id }, h("td", {}, s.started_at.slice(0, 16).replace("T", " ")),
+    prog.sessions.map((s, i) => h("tr", { "data-session": s.session_id }, h("td", {}, when(s.started_at)),
       fingers.map(([, fr]) => h("td", {}, fr.tam.value[i] === null ? "—" : `${fmt(fr.tam.value[i], 0)}°${i && fr.tam.change[i] !== null ? ` (${fr.tam.change[i] >= 0 ? "+" : ""}${fmt(fr.tam.change[i], 0)})` : ""}`)),
       h("td", {}, h("a", { href: `#/report/${s.session_id}` }, "Report")))));
   const plots = [];

@@ -15,11 +15,11 @@ import httpx
 import pytest
 from bleak import BleakScanner
 
-from tests.server.devices.fake_radio import LEGACY, V1
+from tests.server.devices.fake_radio import LEGACY, SPEC, V1
 from tests.server.flow import new_patient, wait_until
 from tests.server.live_server import LiveServer
 
-BACKEND = "tests.server.devices.fake_radio:backends"
+BACKEND = SPEC
 V1_ID, LEGACY_ID = "ble-aabbcc000001", "ble-aabbcc000002"
 
 

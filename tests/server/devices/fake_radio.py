@@ -9,6 +9,8 @@ from functools import cache
 from server.devices.ble import BleakBackends
 from tests.server.devices.fake_bleak import FakeBracket, fake_backends
 
+#: the MAGHAND_BLE_BACKEND value that loads this radio
+SPEC = "tests.server.devices.fake_radio:backends"
 #: sensor ids of the simulated glove's 4-sensor rig, so a patient's rig fits the v1 glove
 SENSOR_IDS = ("s0", "s1", "s2", "s3")
 V1 = FakeBracket("AA:BB:CC:00:00:01", "MagHand-A", rate_hz=100, rssi=-48, sensor_ids=SENSOR_IDS)

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.server.devices import fake_radio
 from tests.server.flow import new_patient, wait_until
 from tests.server.live_server import LiveServer
 from tests.server.viewer.client import JOINTS, collect, open_viewer
@@ -20,7 +21,7 @@ BLE = "ble-aabbcc000001"
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
     live = LiveServer(tmp_path_factory.mktemp("two") / "d", None,
-                      ble_backend="tests.server.devices.fake_radio:backends").start()
+                      ble_backend=fake_radio.SPEC).start()
     yield live
     live.stop()
 
