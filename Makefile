@@ -8,7 +8,7 @@ STAMP  := $(VENV)/.installed
 
 install: $(STAMP)
 
-$(STAMP): pyproject.toml setup.py estimator/_core.pyx
+$(STAMP): pyproject.toml setup.py $(wildcard estimator/_core/*.pyx estimator/_core/*.pxd)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'
@@ -40,4 +40,4 @@ bench: install
 	$(BIN)/python bench/server_load.py
 
 clean:
-	rm -rf $(VENV) build *.egg-info estimator/_core.c estimator/*.so
+	rm -rf $(VENV) build *.egg-info estimator/_core/*.c estimator/_core/*.so

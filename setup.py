@@ -1,4 +1,4 @@
-"""Build the Cython extension of the estimator; metadata lives in pyproject.toml."""
+"""Build the Cython extensions of the estimator (estimator/_core); metadata lives in pyproject.toml."""
 
 import numpy
 from Cython.Build import cythonize
@@ -6,12 +6,13 @@ from setuptools import Extension, setup
 
 extensions = [
     Extension(
-        "estimator._core",
-        ["estimator/_core.pyx"],
+        f"estimator._core.{name}",
+        [f"estimator/_core/{name}.pyx"],
         include_dirs=[numpy.get_include()],
         extra_compile_args=["-O3"],
         define_macros=[("NPY_NO_DEPRECATED_API", "NPY_1_7_API_VERSION")],
     )
+    for name in ("fields", "model", "solver", "tracker")
 ]
 
 setup(ext_modules=cythonize(extensions, language_level=3))
