@@ -7,7 +7,7 @@ gives the Jacobian and runs the solver.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
@@ -99,6 +99,15 @@ def geometry(rig: Rig, fingers: list[str] | None = None,
         upper=np.tile(UPPER_BOUNDS, (k, 1)),
         magnet_offset=np.array([rig.fingers[f].magnet_offset for f in order], dtype=float),
     )
+
+
+def one_finger(geom: Geometry, k: int) -> Geometry:
+    """The geometry of finger k alone (same sensors and magnet): its field is that finger's
+    share of the readings."""
+    part = slice(k, k + 1)
+    return replace(geom, fingers=geom.fingers[part], mcp=geom.mcp[part], bones=geom.bones[part],
+                   lower=geom.lower[part], upper=geom.upper[part],
+                   magnet_offset=geom.magnet_offset[part])
 
 
 def field_at_sensors(geom: Geometry, states: ArrayLike, model: FieldModel = "cylinder",

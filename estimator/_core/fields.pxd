@@ -73,3 +73,65 @@ cdef inline void dipole_vector(const double* r, const double* u, double scale,
     B[1] = inv3 * (ur * r[1] - u[1])
     B[2] = inv3 * (ur * r[2] - u[2])
 
+
+
+cdef inline void dipole_gradient(const double* r, const double* u, double scale,
+                                 double* dBdr, double* dBdu) noexcept nogil:
+    """∂B/∂r and ∂B/∂u (3×3, row-major) of dipole_vector: B = s (3 (u·r) r / d⁵ − u / d³)."""
+    cdef double d2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
+    cdef double d = sqrt(d2)
+    cdef double d5 = d2 * d2 * d
+    cdef double ur = u[0] * r[0] + u[1] * r[1] + u[2] * r[2]
+    cdef int i, j
+    for i in range(3):
+        for j in range(3):
+            dBdr[3 * i + j] = scale * (3.0 * (r[i] * u[j] + (ur if i == j else 0.0)
+                                              + u[i] * r[j]) / d5
+                                       - 15.0 * ur * r[i] * r[j] / (d5 * d2))
+            dBdu[3 * i + j] = scale * (3.0 * r[i] * r[j] / d5
+                                       - (1.0 / (d2 * d) if i == j else 0.0))
+
+
+cdef inline void cylinder_gradient(const double* r, const double* u, double a, double b,
+                                   double scale, double h, double* dBdr,
+                                   double* dBdu) noexcept nogil:
+    """∂B/∂r and ∂B/∂u (3×3, row-major) of cylinder_vector.
+
+    B = B_ρ(ρ, z) q̂ + B_z(ρ, z) u with z = r·u, q = r − z u, ρ = |q|. Only the two partials
+    in ρ are differenced (central, step h metres: two local evaluations instead of the six a
+    difference per joint angle costs); the field is curl- and divergence-free, so
+    ∂B_ρ/∂z = ∂B_z/∂ρ and ∂B_z/∂z = −∂B_ρ/∂ρ − B_ρ/ρ."""
+    cdef double z = r[0] * u[0] + r[1] * u[1] + r[2] * u[2]
+    cdef double q[3]
+    cdef double qh[3]
+    cdef double rho, r1r, r1z, r2r, r2z, br, bz, br_rho, bz_rho, br_z, bz_z, br_over
+    cdef double delta, proj
+    cdef int i, j
+    for i in range(3):
+        q[i] = r[i] - z * u[i]
+    rho = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2])
+    for i in range(3):
+        qh[i] = q[i] / rho if rho > 0.0 else 0.0
+    cylinder_local(rho + h, z, a, b, &r1r, &r1z)
+    if rho >= h:
+        cylinder_local(rho - h, z, a, b, &r2r, &r2z)
+    else:  # across the axis: B_ρ is odd in ρ, B_z even
+        cylinder_local(h - rho, z, a, b, &r2r, &r2z)
+        r2r = -r2r
+    br = 0.5 * (r1r + r2r)
+    bz = 0.5 * (r1z + r2z)
+    br_rho = (r1r - r2r) / (2.0 * h)
+    bz_rho = (r1z - r2z) / (2.0 * h)
+    br_over = br / rho if rho > 10.0 * h else br_rho  # B_ρ/ρ → ∂B_ρ/∂ρ on the axis
+    br_z = bz_rho
+    bz_z = -br_rho - br_over
+    for i in range(3):
+        for j in range(3):
+            delta = 1.0 if i == j else 0.0
+            proj = delta - qh[i] * qh[j]  # P = I − q̂q̂ᵀ
+            dBdr[3 * i + j] = scale * (br_rho * qh[i] * qh[j] + br_z * (qh[i] * u[j] + u[i] * qh[j])
+                                       + bz_z * u[i] * u[j] + br_over * (proj - u[i] * u[j]))
+            dBdu[3 * i + j] = scale * (qh[i] * (-br_rho * z * qh[j] + br_z * r[j])
+                                       - br_over * (u[i] * r[j] + z * proj)
+                                       + u[i] * (-bz_rho * z * qh[j] + bz_z * r[j])
+                                       + bz * delta)

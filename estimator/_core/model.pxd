@@ -26,4 +26,3 @@ cdef class ForwardModel:
     cdef void readings(self, const double* x, double* out) noexcept nogil
     cdef void jacobian_into(self, const double* x, double* J) noexcept nogil
     cdef void raw_jacobian(self, const double* x, double* J) noexcept nogil
-    cdef void dipole_jacobian(self, const double* x, double* J) noexcept nogil

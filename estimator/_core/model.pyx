@@ -9,14 +9,15 @@ validates them once at the entry point.
 import numpy as np
 cimport numpy as cnp
 from libc.math cimport sin, cos, sqrt, M_PI
-from libc.string cimport memcpy, memset
+from libc.string cimport memset
 
-from estimator._core.fields cimport cylinder_vector, dipole_vector
+from estimator._core.fields cimport (cylinder_gradient, cylinder_vector, dipole_gradient,
+                                     dipole_vector)
 from estimator._core.limits cimport MAXK, MAXN, MAXP, MAXM
 
 cnp.import_array()
 
-cdef double FD_STEP = 1e-6  # rad, central differences for the cylinder Jacobian
+cdef double RHO_STEP = 1e-6  # m, central differences in ρ for the cylinder's gradient
 cdef double DIP = 2.0 / 3.0
 
 
@@ -204,27 +205,8 @@ cdef class ForwardModel:
         self.project(raw, J, 3 * self.n_fingers)
 
     cdef void raw_jacobian(self, const double* x, double* J) noexcept nogil:
-        """J (3N × 3K, row-major) = ∂ readings / ∂ states."""
-        cdef int p = 3 * self.n_fingers, m = 3 * self.n_sensors
-        cdef int k, j, row
-        cdef double xp[3]
-        cdef double plus[MAXM]
-        cdef double minus[MAXM]
-        if self.dipole:
-            self.dipole_jacobian(x, J)
-            return
-        for k in range(self.n_fingers):
-            for j in range(3):
-                memcpy(xp, x + 3 * k, 3 * sizeof(double))
-                xp[j] += FD_STEP
-                self.finger_readings(k, xp, plus, False)
-                xp[j] -= 2.0 * FD_STEP
-                self.finger_readings(k, xp, minus, False)
-                for row in range(m):
-                    J[row * p + 3 * k + j] = (plus[row] - minus[row]) / (2.0 * FD_STEP)
-
-    cdef void dipole_jacobian(self, const double* x, double* J) noexcept nogil:
-        """Analytic Jacobian of the dipole model through the kinematic chain."""
+        """J (3N × 3K, row-major) = ∂ readings / ∂ states: the field's gradients in the magnet's
+        offset and axis (fields.pxd) through the kinematic chain's dT, du."""
         cdef int p = 3 * self.n_fingers
         cdef int k, n, i, j, l
         cdef double T[3]
@@ -235,26 +217,17 @@ cdef class ForwardModel:
         cdef double dBdr[9]
         cdef double dBdu[9]
         cdef double dB[9]
-        cdef double d2, d, d5, ur, c
         cdef double* R
         for k in range(self.n_fingers):
             self.tip(k, x + 3 * k, T, u, dT, du)
             for n in range(self.n_sensors):
                 for i in range(3):
                     r[i] = self.spos[n][i] - T[i]
-                d2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2]
-                d = sqrt(d2)
-                d5 = d2 * d2 * d
-                ur = u[0] * r[0] + u[1] * r[1] + u[2] * r[2]
-                c = self.scale
-                for i in range(3):
-                    for j in range(3):
-                        # B = c (3 (u·r) r / d⁵ − u / d³)
-                        dBdr[3 * i + j] = c * (3.0 * (r[i] * u[j] + (ur if i == j else 0.0)
-                                                      + u[i] * r[j]) / d5
-                                               - 15.0 * ur * r[i] * r[j] / (d5 * d2))
-                        dBdu[3 * i + j] = c * (3.0 * r[i] * r[j] / d5
-                                               - (1.0 / (d2 * d) if i == j else 0.0))
+                if self.dipole:
+                    dipole_gradient(r, u, self.scale, dBdr, dBdu)
+                else:
+                    cylinder_gradient(r, u, self.radius, self.half_length, self.scale, RHO_STEP,
+                                      dBdr, dBdu)
                 # dB/dx_j = −dBdr · dT[:, j] + dBdu · du[:, j]
                 for i in range(3):
                     for j in range(3):

@@ -70,18 +70,20 @@ def solve_bundle(residuals: Residuals, linearise: Linearise, globals0: FloatArra
     eye_p = np.eye(p)
     info = np.zeros((n_glob, n_glob))
     for it in range(1, max_iter + 1):
-        hgg = np.einsum("fmi,fmj->ij", jg, jg) + np.diag(wg)
-        hgx = np.einsum("fmi,fmj->fij", jg, jx)
-        hxx = np.einsum("fmi,fmj->fij", jx, jx) + wx[:, :, None] * eye_p
-        bg = np.einsum("fmi,fm->i", jg, r) + wg * (g - priors.global_mean)
-        bx = np.einsum("fmi,fm->fi", jx, r) + wx * (x - x_mean)
+        flat = jg.reshape(-1, n_glob)
+        jxt = np.swapaxes(jx, 1, 2)
+        hgg = flat.T @ flat + np.diag(wg)
+        hgx = np.swapaxes(jg, 1, 2) @ jx
+        hxx = jxt @ jx + wx[:, :, None] * eye_p
+        bg = flat.T @ r.ravel() + wg * (g - priors.global_mean)
+        bx = (jxt @ r[:, :, None])[:, :, 0] + wx * (x - x_mean)
         # held on a bound: the gradient points outwards
         held = ((x <= lower) & (bx > 0)) | ((x >= upper) & (bx < 0))
         free = (~held).astype(float)
         hxx = hxx * free[:, :, None] * free[:, None, :] + eye_p * held[:, :, None]
         hgx = hgx * free[:, None, :]
         bx = bx * free
-        info = hgg - np.einsum("fij,fjk->ik", hgx, np.linalg.solve(hxx, np.swapaxes(hgx, 1, 2)))
+        info = hgg - _frame_sum(hgx, np.linalg.solve(hxx, np.swapaxes(hgx, 1, 2)))
         while True:
             dg_, dx_ = _damped_step(hgg, hgx, hxx, bg, bx, mu)
             gn, xn = g + dg_, np.clip(x + dx_, lower, upper)
@@ -110,11 +112,17 @@ def _damped_step(hgg: FloatArray, hgx: FloatArray, hxx: FloatArray, bg: FloatArr
     dxx = hxx + mu * np.einsum("fii->fi", hxx)[:, :, None] * np.eye(hxx.shape[1])
     inv_hxg = np.linalg.solve(dxx, np.swapaxes(hgx, 1, 2))  # (F, P, G)
     inv_bx = np.linalg.solve(dxx, bx[:, :, None])[:, :, 0]  # (F, P)
-    schur = dgg - np.einsum("fij,fjk->ik", hgx, inv_hxg)
-    rhs = bg - np.einsum("fij,fj->i", hgx, inv_bx)
+    schur = dgg - _frame_sum(hgx, inv_hxg)
+    rhs = bg - _frame_sum(hgx, inv_bx)
     dg = -np.linalg.solve(schur, rhs)
-    dx = -(inv_bx + np.einsum("fpg,g->fp", inv_hxg, dg))
+    dx = -(inv_bx + inv_hxg @ dg)
     return dg, dx
+
+
+def _frame_sum(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Σ_f a_f · b_f for a (F, G, P) and b (F, P, ...) (BLAS, where einsum would loop)."""
+    out: FloatArray = np.tensordot(a, b, axes=([0, 2], [0, 1]))
+    return out
 
 
 def frame_information(jg: FloatArray, jx: FloatArray, state_sd: FloatArray) -> FloatArray:
@@ -123,9 +131,9 @@ def frame_information(jg: FloatArray, jx: FloatArray, state_sd: FloatArray) -> F
     or (F, P)); summed over frames plus the globals' prior it is BundleResult.information
     (bounds aside): summing a subset says what those frames alone tell."""
     wx = np.broadcast_to(1.0 / state_sd ** 2, (jx.shape[0], jx.shape[2]))
-    hgg = np.einsum("fmi,fmj->fij", jg, jg)
-    hgx = np.einsum("fmi,fmj->fij", jg, jx)
-    hxx = np.einsum("fmi,fmj->fij", jx, jx) + wx[:, :, None] * np.eye(jx.shape[2])
-    out: FloatArray = hgg - np.einsum("fij,fjk->fik", hgx,
-                                      np.linalg.solve(hxx, np.swapaxes(hgx, 1, 2)))
+    jgt = np.swapaxes(jg, 1, 2)
+    hgg = jgt @ jg
+    hgx = jgt @ jx
+    hxx = np.swapaxes(jx, 1, 2) @ jx + wx[:, :, None] * np.eye(jx.shape[2])
+    out: FloatArray = hgg - hgx @ np.linalg.solve(hxx, np.swapaxes(hgx, 1, 2))
     return out

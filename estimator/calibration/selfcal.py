@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from estimator import _core
 from estimator.calibration.bundle import GaussianPriors, frame_information, solve_bundle
-from estimator.model import FieldModel, Geometry, compiled_model, uniform_basis
+from estimator.model import FieldModel, Geometry, compiled_model, one_finger, uniform_basis
 
 FloatArray = NDArray[np.float64]
 #: the step (m) of the finite differences over the rig corrections
@@ -194,6 +194,9 @@ class _Problem:
     def _model(self, g: FloatArray) -> _core.Model:
         return compiled_model(self.correction(g).apply(self.geom), self.model_kind)
 
+    def _finger_model(self, g: FloatArray, f: int) -> _core.Model:
+        return compiled_model(one_finger(self.correction(g).apply(self.geom), f), self.model_kind)
+
     def _data(self, magnets: FloatArray, g: FloatArray) -> FloatArray:
         out: FloatArray = (self.y - magnets - self.basis @ g[1:4]) * self.weight
         return out
@@ -217,10 +220,17 @@ class _Problem:
         jg[:, :, 0] = -magnets / (1.0 + g[0])  # the field is linear in the gain
         jg[:, :, 1:4] = -self.basis
         k = self.geom.n_fingers
-        for j in range(4, 4 + 8 * k):  # the hand's corrections: forward differences
-            step = np.zeros_like(g)
-            step[j] = DIFF_STEP_M
-            jg[:, :, j] = -(self._fields(self._model(g + step), xs) - magnets) / DIFF_STEP_M
+        for f in range(k):
+            # a finger's corrections move only its own magnet: forward differences of its
+            # share of the readings
+            xf = np.ascontiguousarray(xs[:, 3 * f:3 * f + 3])
+            base = self._fields(self._finger_model(g, f), xf)
+            for j in (*range(4 + 3 * f, 7 + 3 * f), *range(4 + 3 * k + 3 * f, 7 + 3 * k + 3 * f),
+                      4 + 6 * k + 2 * f, 5 + 6 * k + 2 * f):
+                step = np.zeros_like(g)
+                step[j] = DIFF_STEP_M
+                moved = self._fields(self._finger_model(g + step, f), xf)
+                jg[:, :, j] = -(moved - base) / DIFF_STEP_M
         if self.fit_sensors:
             # a sensor's readings depend on its own position only: moving every sensor along
             # one axis at once gives all of their derivatives along it from one prediction

@@ -40,6 +40,11 @@ class EstimateOptions:
     reseed_chi standard deviations, and whose mean squared residual also exceeds
     reseed_floor_ut², is re-seeded from several starts (a wrong basin is likely).
     reseed_gain: a re-seeded solution is taken when its χ² is below this fraction.
+    reseed_cooldown_s: after a re-seed attempt that found no better basin, no other attempt
+    for this long (s). Such an attempt says the residual is model error; on sample-real4x8
+    39 of 42 attempts were, each 36 solves, most of the tracker's time. 0.1 s left the
+    estimates there as they were (3 re-seeds either way) at half the time. The live
+    estimator pauses longer (estimator.streaming.RESEED_COOLDOWN_S).
     repair (smoother only): re-track stretches whose windowed χ² shows a wrong branch
     (estimator.solver.repair).
     max_sigma_deg, max_rate_sigma_dps: caps on the filter's standard deviations (see
@@ -63,6 +68,7 @@ class EstimateOptions:
     reseed_chi: float = 10.0
     reseed_gain: float = 0.25
     reseed_floor_ut: float = 1.0
+    reseed_cooldown_s: float = 0.1
     repair: bool = True
     abd_prior_deg: float | None = 15.0
     max_iter: int = 100
@@ -84,6 +90,9 @@ class EstimateOptions:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise InputError(source, f"option {name} must be a positive number, not {value}")
+        if not (math.isfinite(self.reseed_cooldown_s) and self.reseed_cooldown_s >= 0):
+            raise InputError(source, "option reseed_cooldown_s must be a number of seconds ≥ 0, "
+                             f"not {self.reseed_cooldown_s}")
         if self.abd_prior_deg is not None and not (math.isfinite(self.abd_prior_deg)
                                                    and self.abd_prior_deg > 0):
             raise InputError(source, "option abd_prior_deg must be a positive number of "

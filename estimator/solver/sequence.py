@@ -33,6 +33,7 @@ def make_tracker(model: _core.Model, options: EstimateOptions, dt: float) -> _co
         options.reseed_chi, options.reseed_gain, dt, options.max_iter, options.seeds(),
         np.radians(options.max_sigma_deg), np.radians(options.max_rate_sigma_dps))
     tracker.reseed_floor_ut = options.reseed_floor_ut
+    tracker.reseed_cooldown = round(options.reseed_cooldown_s / dt)
     sd = options.pose_prior_sd(model.n_fingers)
     tracker.set_pose_prior(np.zeros(sd.size), np.ascontiguousarray(sd))
     return tracker
