@@ -114,8 +114,8 @@ def _damped_step(hgg: FloatArray, hgx: FloatArray, hxx: FloatArray, bg: FloatArr
     inv_bx = np.linalg.solve(dxx, bx[:, :, None])[:, :, 0]  # (F, P)
     schur = dgg - _frame_sum(hgx, inv_hxg)
     rhs = bg - _frame_sum(hgx, inv_bx)
-    dg = -np.linalg.solve(schur, rhs)
-    dx = -(inv_bx + inv_hxg @ dg)
+    dg: FloatArray = -np.linalg.solve(schur, rhs)
+    dx: FloatArray = -(inv_bx + inv_hxg @ dg)
     return dg, dx
 
 
