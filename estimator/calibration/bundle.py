@@ -114,7 +114,7 @@ def _damped_step(hgg: FloatArray, hgx: FloatArray, hxx: FloatArray, bg: FloatArr
     inv_bx = np.linalg.solve(dxx, bx[:, :, None])[:, :, 0]  # (F, P)
     schur = dgg - _frame_sum(hgx, inv_hxg)
     rhs = bg - _frame_sum(hgx, inv_bx)
-    dg: FloatArray = -np.linalg.solve(schur, rhs)
+    dg: FloatArray = -np.linalg.solve(schur, rhs).astype(np.float64)
     dx: FloatArray = -(inv_bx + inv_hxg @ dg)
     return dg, dx
 
