@@ -260,6 +260,16 @@ cdef class ForwardModel:
         self.jacobian_into(&state[0], &jv[0, 0])
         return J
 
+    def jacobians(self, double[:, ::1] states):
+        """∂ output / ∂ state for each of F states (F, 3K) rad: (F, n_out, 3K)."""
+        cdef Py_ssize_t f, nf = states.shape[0]
+        cdef cnp.ndarray[double, ndim=3] J = np.empty((nf, self.n_out, 3 * self.n_fingers))
+        cdef double[:, :, ::1] jv = J
+        with nogil:
+            for f in range(nf):
+                self.jacobian_into(&states[f, 0], &jv[f, 0, 0])
+        return J
+
     def bounds(self):
         """(lower, upper), each (3K,) rad."""
         p = 3 * self.n_fingers

@@ -226,7 +226,9 @@ cdef class Model(ForwardModel):
         cdef double[::1] xv = x
         cdef double J[MAXM * MAXP]
         cdef double dc
-        cdef int code = self.solve(&y[0], &mask[0], &xv[0], 1.0 / (noise_ut * noise_ut), NULL,
-                                   NULL, max_iter, &dc, J)
+        cdef int code
+        with nogil:  # candidates are solved side by side (estimator.solver.repair)
+            code = self.solve(&y[0], &mask[0], &xv[0], 1.0 / (noise_ut * noise_ut), NULL,
+                              NULL, max_iter, &dc, J)
         return x, code, dc
 

@@ -87,6 +87,25 @@ cdef class Tracker:
             if self.pose_w[i] > 0:
                 self.has_pose_prior = True
 
+    def copy(self):
+        """A tracker with the same model, settings, pose prior and carried state: one per
+        thread where candidate tracks run side by side (run releases the GIL)."""
+        cdef Tracker out = Tracker(self.model, self.prior, self.noise_ut, self.accel_psd,
+                                   self.init_sigma, self.init_rate_sigma, self.reseed_chi,
+                                   self.reseed_gain, self.nominal_dt, self.max_iter, self.seeds,
+                                   self.max_sigma, self.max_rate_sigma)
+        out.reseed_floor_ut = self.reseed_floor_ut
+        out.reseed_cooldown = self.reseed_cooldown
+        out.cooldown_left = self.cooldown_left
+        out.has_pose_prior = self.has_pose_prior
+        memcpy(out.pose_mu, self.pose_mu, MAXP * sizeof(double))
+        memcpy(out.pose_w, self.pose_w, MAXP * sizeof(double))
+        memcpy(out.z, self.z, MAXS * sizeof(double))
+        memcpy(out.P, self.P, MAXS * MAXS * sizeof(double))
+        out.t_last = self.t_last
+        out.initialised = self.initialised
+        return out
+
     cdef void reset_covariance(self) noexcept nogil:
         cdef int p = 3 * self.model.n_fingers, s = 2 * p, i
         memset(self.P, 0, s * s * sizeof(double))
@@ -172,6 +191,7 @@ cdef class Tracker:
                 self.P[i * s + j] = P[i, j]
         self.t_last = t_last
         self.initialised = initialised
+        self.cooldown_left = 0  # a fresh start: no pause left from an earlier re-seed attempt
 
     def run(self, double[:, ::1] y, unsigned char[:, ::1] mask, double[::1] t, bint smooth,
             int commit):

@@ -69,6 +69,7 @@ def solve_bundle(residuals: Residuals, linearise: Linearise, globals0: FloatArra
     n_glob, p = g.size, x.shape[1]
     eye_p = np.eye(p)
     info = np.zeros((n_glob, n_glob))
+    blocks: tuple[FloatArray, FloatArray, FloatArray] | None = None
     for it in range(1, max_iter + 1):
         flat = jg.reshape(-1, n_glob)
         jxt = np.swapaxes(jx, 1, 2)
@@ -83,7 +84,7 @@ def solve_bundle(residuals: Residuals, linearise: Linearise, globals0: FloatArra
         hxx = hxx * free[:, :, None] * free[:, None, :] + eye_p * held[:, :, None]
         hgx = hgx * free[:, None, :]
         bx = bx * free
-        info = hgg - _frame_sum(hgx, np.linalg.solve(hxx, np.swapaxes(hgx, 1, 2)))
+        blocks = (hgg, hgx, hxx)  # the information at this linearisation, if it is the last
         while True:
             dg_, dx_ = _damped_step(hgg, hgx, hxx, bg, bx, mu)
             gn, xn = g + dg_, np.clip(x + dx_, lower, upper)
@@ -94,7 +95,7 @@ def solve_bundle(residuals: Residuals, linearise: Linearise, globals0: FloatArra
             mu *= nu
             nu *= 2.0
             if mu > 1e10:
-                return BundleResult(g, x, cost, info, 0, it)
+                return BundleResult(g, x, cost, _information(*blocks), 0, it)
         improvement = cost - cn
         g, x, cost = gn, xn, cn
         mu, nu = max(mu / 3.0, 1e-12), 2.0
@@ -102,7 +103,14 @@ def solve_bundle(residuals: Residuals, linearise: Linearise, globals0: FloatArra
             status = 0
             break
         r, jg, jx = linearise(g, x)
-    return BundleResult(g, x, cost, info, status, it)
+    return BundleResult(g, x, cost, _information(*blocks) if blocks else info, status, it)
+
+
+def _information(hgg: FloatArray, hgx: FloatArray, hxx: FloatArray) -> FloatArray:
+    """The globals' information with the frames' states eliminated (Schur complement)."""
+    eliminated: FloatArray = np.linalg.solve(hxx, np.swapaxes(hgx, 1, 2)).astype(np.float64)
+    out: FloatArray = np.subtract(hgg, _frame_sum(hgx, eliminated))
+    return out
 
 
 def _damped_step(hgg: FloatArray, hgx: FloatArray, hxx: FloatArray, bg: FloatArray,

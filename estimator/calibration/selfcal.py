@@ -14,11 +14,12 @@ deviations say which corrections the gesture identified.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import partial
 
 import numpy as np
 from numpy.typing import NDArray
 
-from estimator import _core
+from estimator import _core, threads
 from estimator.calibration.bundle import GaussianPriors, frame_information, solve_bundle
 from estimator.model import FieldModel, Geometry, compiled_model, one_finger, uniform_basis
 
@@ -194,6 +195,25 @@ class _Problem:
     def _model(self, g: FloatArray) -> _core.Model:
         return compiled_model(self.correction(g).apply(self.geom), self.model_kind)
 
+    def _finger_globals(self, f: int) -> list[int]:
+        """The globals that move finger f's magnet: its MCP (3), bones (3), magnet offset (2)."""
+        k = self.geom.n_fingers
+        return [*range(4 + 3 * f, 7 + 3 * f), *range(4 + 3 * k + 3 * f, 7 + 3 * k + 3 * f),
+                4 + 6 * k + 2 * f, 5 + 6 * k + 2 * f]
+
+    def _finger_columns(self, g: FloatArray, xs: FloatArray, f: int) -> FloatArray:
+        """∂ magnets' readings / ∂ finger f's globals, (F, 3N, 8), by forward differences of
+        that finger's share alone (the only one they move)."""
+        xf = np.ascontiguousarray(xs[:, 3 * f:3 * f + 3])
+        base = self._fields(self._finger_model(g, f), xf)
+        index = self._finger_globals(f)
+        out = np.empty((*base.shape, len(index)))
+        for c, j in enumerate(index):
+            step = np.zeros_like(g)
+            step[j] = DIFF_STEP_M
+            out[:, :, c] = -(self._fields(self._finger_model(g + step, f), xf) - base) / DIFF_STEP_M
+        return out
+
     def _finger_model(self, g: FloatArray, f: int) -> _core.Model:
         return compiled_model(one_finger(self.correction(g).apply(self.geom), f), self.model_kind)
 
@@ -220,17 +240,9 @@ class _Problem:
         jg[:, :, 0] = -magnets / (1.0 + g[0])  # the field is linear in the gain
         jg[:, :, 1:4] = -self.basis
         k = self.geom.n_fingers
-        for f in range(k):
-            # a finger's corrections move only its own magnet: forward differences of its
-            # share of the readings
-            xf = np.ascontiguousarray(xs[:, 3 * f:3 * f + 3])
-            base = self._fields(self._finger_model(g, f), xf)
-            for j in (*range(4 + 3 * f, 7 + 3 * f), *range(4 + 3 * k + 3 * f, 7 + 3 * k + 3 * f),
-                      4 + 6 * k + 2 * f, 5 + 6 * k + 2 * f):
-                step = np.zeros_like(g)
-                step[j] = DIFF_STEP_M
-                moved = self._fields(self._finger_model(g + step, f), xf)
-                jg[:, :, j] = -(moved - base) / DIFF_STEP_M
+        with threads.runner() as run:  # the fingers side by side
+            for f, columns in enumerate(run(partial(self._finger_columns, g, xs), range(k))):
+                jg[:, :, self._finger_globals(f)] = columns
         if self.fit_sensors:
             # a sensor's readings depend on its own position only: moving every sensor along
             # one axis at once gives all of their derivatives along it from one prediction
@@ -244,7 +256,7 @@ class _Problem:
                     rows = slice(3 * n, 3 * n + 3)
                     jg[:, rows, first + 3 * n + axis] = moved[:, rows]
         jg *= self.weight[:, :, None]
-        jx = -np.stack([model.jacobian(np.ascontiguousarray(s)) for s in xs])
+        jx = -model.jacobians(xs)
         jx *= self.weight[:, :, None]
         return r, jg, jx
 

@@ -9,6 +9,10 @@ window's most informative frame, each candidate is tracked (and smoothed) forwar
 backward from there, and a candidate replaces the tracked states over the padded segment when
 it fits the data clearly better and is more probable as a whole (data χ² plus the motion
 prior's cost of the track).
+
+The candidates' solves and tracks are independent: they run side by side (estimator.threads),
+each track on its own copy of the tracker, and are combined in the order a single thread
+would take them, so the result does not depend on the number of threads.
 """
 
 from __future__ import annotations
@@ -18,7 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from estimator import _core
+from estimator import _core, threads
+from estimator.threads import Runner
 
 FloatArray = NDArray[np.float64]
 Mask = NDArray[np.uint8]
@@ -65,7 +70,7 @@ def flagged_segments(chi2: FloatArray, dof: FloatArray, window: int, z: float) -
     return segments
 
 
-def _candidates(model: _core.Model, y: FloatArray, mask: Mask, current: FloatArray,
+def _candidates(run: Runner, model: _core.Model, y: FloatArray, mask: Mask, current: FloatArray,
                 current_chi2: float, anchors: list[FloatArray], seeds: FloatArray,
                 noise_ut: float, max_iter: int, count: int) -> list[FloatArray]:
     """Distinct per-frame minima that fit the frame better than the current state, best
@@ -81,11 +86,19 @@ def _candidates(model: _core.Model, y: FloatArray, mask: Mask, current: FloatArr
                 s = base.copy()
                 s[3 * finger:3 * finger + 3] = seed
                 starts.append(s)
+    def solve(chunk: list[FloatArray]) -> list[tuple[FloatArray, float]]:
+        out = []
+        for x0 in chunk:
+            x, _, chi2 = model.solve_frame(y, mask, np.ascontiguousarray(x0), noise_ut, max_iter)
+            out.append((x, float(chi2)))
+        return out
+
+    size = -(-len(starts) // threads.WORKERS)
+    chunks = [starts[i:i + size] for i in range(0, len(starts), size)]
     solved: list[tuple[float, FloatArray]] = []
-    for x0 in starts:
-        x, _, chi2 = model.solve_frame(y, mask, np.ascontiguousarray(x0), noise_ut, max_iter)
+    for x, chi2 in (item for part in run(solve, chunks) for item in part):
         if np.all(np.isfinite(x)) and np.isfinite(chi2) and chi2 < current_chi2:
-            solved.append((float(chi2), x))
+            solved.append((chi2, x))
     solved.sort(key=lambda item: item[0])
     distinct: list[FloatArray] = [current]
     for _, x in solved:
@@ -139,23 +152,50 @@ def _objective_on(model: _core.Model, states: FloatArray, y: FloatArray, mask: M
     return _objective(model, states[lo:hi], y[lo:hi], mask[lo:hi], costs, joint - lo)
 
 
-def _better(model: _core.Model, tracker: _core.Tracker, x: FloatArray, m: int,
-            span: tuple[int, int], current: tuple[float, float], t: FloatArray, y: FloatArray,
-            mask: Mask, init_cov: FloatArray, costs: _Costs, settings: RepairSettings
-            ) -> tuple[FloatArray, float] | None:
-    """The candidate x at frame m tracked over span [lo, hi) — forward from m and backward
-    from m, each smoothed — with its objective, when it beats the current states' objective
-    there (`current`): a better fit to the data by a clear margin, and more probable as a whole."""
-    lo, hi = span
-    forward = _track_from(tracker, x, y[m:hi], mask[m:hi], t[m:hi], init_cov)
-    rev = slice(m, lo - 1 if lo > 0 else None, -1)
-    backward = _track_from(tracker, x, np.ascontiguousarray(y[rev]), np.ascontiguousarray(mask[rev]),
-                           np.ascontiguousarray(-t[rev]), init_cov)
-    track = np.concatenate([backward[:0:-1], forward])
-    data, total = _objective(model, track, y[lo:hi], mask[lo:hi], costs, m - lo)
-    if current[0] - data > settings.min_gain * (hi - lo) and total < current[1]:
-        return track, total
-    return None
+@dataclass(frozen=True)
+class _Segment:
+    """What the candidate tracks of one flagged segment share: m, the frame they start from."""
+
+    model: _core.Model
+    tracker: _core.Tracker
+    m: int
+    t: FloatArray
+    y: FloatArray
+    mask: Mask
+    init_cov: FloatArray
+    costs: _Costs
+    settings: RepairSettings
+
+    def half(self, x: FloatArray, forward: bool, span: tuple[int, int]) -> FloatArray:
+        """x at frame m tracked and smoothed to the end of span [lo, hi) (forward) or back to
+        its start, in that direction, on a copy of the tracker."""
+        lo, hi = span
+        tracker = self.tracker.copy()
+        m = self.m
+        if forward:
+            return _track_from(tracker, x, self.y[m:hi], self.mask[m:hi], self.t[m:hi],
+                               self.init_cov)
+        rev = slice(m, lo - 1 if lo > 0 else None, -1)
+        return _track_from(tracker, x, np.ascontiguousarray(self.y[rev]),
+                           np.ascontiguousarray(self.mask[rev]), np.ascontiguousarray(-self.t[rev]),
+                           self.init_cov)
+
+    def better(self, run: Runner, cands: list[FloatArray], span: tuple[int, int],
+               current: tuple[float, float]) -> list[tuple[FloatArray, float] | None]:
+        """Each candidate tracked over span — forward and backward from m, the halves side by
+        side — with its objective, when it beats the current states' objective there
+        (`current`): a better fit to the data by a clear margin, and more probable as a whole."""
+        lo, hi = span
+        jobs = [(x, forward) for x in cands for forward in (True, False)]
+        halves = run(lambda job: self.half(job[0], job[1], span), jobs)
+        out: list[tuple[FloatArray, float] | None] = []
+        for forward, backward in zip(halves[0::2], halves[1::2], strict=True):
+            track = np.concatenate([backward[:0:-1], forward])
+            data, total = _objective(self.model, track, self.y[lo:hi], self.mask[lo:hi],
+                                     self.costs, self.m - lo)
+            gain = current[0] - data > self.settings.min_gain * (hi - lo)
+            out.append((track, total) if gain and total < current[1] else None)
+        return out
 
 
 def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatArray, mask: Mask,
@@ -177,6 +217,19 @@ def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatAr
     costs = _Costs(noise, 2.0 / 3.0 * tracker.accel_psd * dt ** 3, np.zeros(p), 1.0 / sd ** 2)
     window = max(3, round(settings.window_s / dt))
     pad = max(3, round(settings.pad_s / dt))
+    with threads.runner() as run:
+        replaced = _rounds(run, model, tracker, t, y, mask, states, seeds, settings, costs,
+                           init_cov, dof, window, pad)
+    tracker.initialised = False
+    return states, replaced
+
+
+def _rounds(run: Runner, model: _core.Model, tracker: _core.Tracker, t: FloatArray,
+            y: FloatArray, mask: Mask, states: FloatArray, seeds: FloatArray,
+            settings: RepairSettings, costs: _Costs, init_cov: FloatArray, dof: FloatArray,
+            window: int, pad: int) -> int:
+    """repair's passes over the flagged segments; states are replaced in place."""
+    noise, p, n_frames = costs.noise_ut, states.shape[1], states.shape[0]
     replaced = 0
     tried: set[tuple[int, int]] = set()
     for _ in range(settings.rounds):
@@ -193,19 +246,18 @@ def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatAr
             lo, hi = max(0, a - pad), min(n_frames, b + pad)
             m = a + int(np.argmax(chi2[a:b]))
             anchors = [np.zeros(p), states[lo], states[hi - 1]]
-            cands = _candidates(model, y[m], mask[m], states[m], chi2[m], anchors, seeds, noise,
-                                tracker.max_iter, settings.candidates)
+            cands = _candidates(run, model, y[m], mask[m], states[m], chi2[m], anchors, seeds,
+                                noise, tracker.max_iter, settings.candidates)
+
+            segment = _Segment(model, tracker, m, t, y, mask, init_cov, costs, settings)
             # a cheap screen over a short window around m, then the whole padded segment
             near = (max(lo, m - 2 * window), min(hi, m + 2 * window))
             near_now = _objective_on(model, states, y, mask, near, m, costs)
             whole = _objective_on(model, states, y, mask, (lo, hi), m, costs)
-            cands = [x for x in cands
-                     if _better(model, tracker, x, m, near, near_now, t, y, mask, init_cov,
-                                costs, settings) is not None]
+            screened = segment.better(run, cands, near, near_now)
+            cands = [x for x, ok in zip(cands, screened, strict=True) if ok is not None]
             best, best_cost = None, np.inf
-            for x in cands:
-                found = _better(model, tracker, x, m, (lo, hi), whole, t, y, mask, init_cov,
-                                costs, settings)
+            for found in segment.better(run, cands, (lo, hi), whole):
                 if found is not None and found[1] < best_cost:
                     best, best_cost = found
             if best is not None:
@@ -214,5 +266,4 @@ def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatAr
                 changed = True
         if not changed:
             break
-    tracker.initialised = False
-    return states, replaced
+    return replaced

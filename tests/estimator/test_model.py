@@ -95,3 +95,13 @@ def test_model_matches_magpylib_with_turned_sensors_and_reversed_magnets(example
     reference = magpylib_readings(rig, states)
     np.testing.assert_allclose(predict_readings(geom, states), reference,
                                atol=1e-9 * np.abs(reference).max())
+
+
+def test_jacobians_of_many_states_are_each_states_jacobian(example_rig: Rig) -> None:
+    geom = geometry(example_rig)
+    cm = compiled_model(geom)
+    states = np.random.default_rng(7).uniform(geom.lower, geom.upper, size=(6, 4, 3)).reshape(6, -1)
+    many = cm.jacobians(np.ascontiguousarray(states))
+    assert many.shape == (6, cm.n_out, 12)
+    for f in range(6):
+        np.testing.assert_array_equal(many[f], cm.jacobian(np.ascontiguousarray(states[f])))

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
+from estimator import threads
 from estimator.io.poses import Poses
 from estimator.io.recording import Recording
 from estimator.model import compiled_model, geometry
@@ -153,3 +154,38 @@ def test_abduction_prior_barely_shifts_a_measured_angle(example_rig: Rig) -> Non
     result = estimate_recording(rig, sim.recording, EstimateOptions())
     bias = np.mean(np.degrees(result.states[:, 0, 2])) - 12.0
     assert abs(bias) < 0.3
+
+
+def test_repair_on_threads_gives_the_single_thread_result(example_rig: Rig,
+                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    """The candidates run side by side on copies of the tracker; combined in order, the
+    estimate is the one a single thread gives, bit for bit, and the repair did change it."""
+    rig = two_rows_of_four(example_rig)
+    sim = simulate(rig, make_motion("individual", 50.0, 22.0),
+                   SimulationOptions(noise_ut=0.5, seed=1))
+    results = []
+    for workers in (1, 3):
+        monkeypatch.setattr(threads, "WORKERS", workers)
+        results.append(estimate_recording(rig, sim.recording, EstimateOptions()).states)
+    plain = estimate_recording(rig, sim.recording, EstimateOptions(repair=False)).states
+    assert np.array_equal(results[0], results[1], equal_nan=True)
+    assert np.nanmax(np.abs(results[0] - plain)) > np.radians(5.0)
+
+
+def test_a_tracker_copy_tracks_as_the_original(example_rig: Rig) -> None:
+    rig = two_rows_of_four(example_rig)
+    sim = simulate(rig, make_motion("individual", 50.0, 4.0), SimulationOptions(noise_ut=0.5))
+    geom = geometry(rig)
+    model = compiled_model(geom)
+    rec = sim.recording
+    y = np.ascontiguousarray(rec.raw.reshape(rec.n_frames, -1))
+    mask = np.ones_like(y, dtype=np.uint8)
+    from estimator.solver.sequence import make_tracker, nominal_step
+    tracker = make_tracker(model, EstimateOptions(noise_ut=0.5), nominal_step(rec.t))
+    tracker.run(y[:50], mask[:50], rec.t[:50], False, 50)  # carried state to copy
+    twin = tracker.copy()
+    first = tracker.run(y[50:], mask[50:], rec.t[50:], True, rec.n_frames - 50)
+    second = twin.run(y[50:], mask[50:], rec.t[50:], True, rec.n_frames - 50)
+    for a, b in zip(first, second, strict=True):
+        assert np.array_equal(np.asarray(a), np.asarray(b))
+    assert twin.reseed_cooldown == tracker.reseed_cooldown > 0
