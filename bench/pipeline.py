@@ -8,7 +8,10 @@ centres and ±0.5 mm on sensors, magnets 3 mm off axis with 4 % lower remanence,
 48 µT) and records a figure-eight, a fitting gesture and a test motion with it. The
 calibration files are made from the first two and the test motion is estimated with each
 calibration choice; the table gives mean and p95 absolute joint error (degrees) per joint
-kind, and the share of frames estimated, against the issue's target.
+kind, and the share of frames estimated, against the issue's target. The "…-harder"
+scenarios (issue 11) go beyond the estimator's model: caliper errors up to ±8 mm, each
+finger's own DIP ratio (2/3 ± 0.12), magnets tilted 5° on their rings, bracket sensors turned
+2°, 0.8 µT noise.
 """
 
 from __future__ import annotations
@@ -40,6 +43,10 @@ from estimator.solver import EstimateOptions
 
 FloatArray = NDArray[np.float64]
 
+#: issue 11's harder gloves: caliper errors up to ±8 mm, each finger's own DIP ratio, magnets
+#: tilted 5° on their rings, bracket sensors turned 2°, 0.8 µT noise (scenarios "…-harder")
+HARDER = dict(caliper_error_mm=8.0, dip_ratio_error=0.12, magnet_tilt_deg=5.0,
+              sensor_rotation_deg=2.0, noise_ut=0.8)
 GLOVE = SimulationOptions(noise_ut=0.5, quantisation_ut=0.16, hard_iron_ut=40.0, soft_iron=0.03,
                           earth_field_ut=48.0, caliper_error_mm=3.0, sensor_error_mm=0.5,
                           magnet_offset_mm=3.0, remanence_scale=0.96)
@@ -54,6 +61,7 @@ class Scenario:
     imu: bool
     target_deg: float
     motion: str = "random"
+    harder: bool = False  # the HARDER glove
 
 
 SCENARIOS = [
@@ -62,6 +70,8 @@ SCENARIOS = [
     Scenario("4/4-still", 4, FOUR, "still", False, 6.0, "session"),
     Scenario("1/4-turning-imu", 4, ["index"], "turning", True, 3.0),
     Scenario("1/4-turning", 4, ["index"], "turning", False, 4.0),
+    Scenario("1/4-harder", 4, ["index"], "still", False, 3.0, harder=True),
+    Scenario("4/8-harder", 8, FOUR, "still", False, 5.0, "session", harder=True),
 ]
 
 
@@ -84,6 +94,8 @@ def make_takes(scenario: Scenario, seed: int, test_seconds: float | None = None,
     rig = rig_with(scenario.sensors, scenario.fingers)
     rig = replace(rig, sensors=tuple(replace(s, range_ut=1200.0) for s in rig.sensors))
     opts = replace(GLOVE, seed=seed, imu=scenario.imu)
+    if scenario.harder:
+        opts = replace(opts, **HARDER)  # type: ignore[arg-type]
     figure8 = simulate(rig, make_motion("figure8", 50.0, 20.0),
                        replace(opts, orientation="figure8")).recording
     measured = draw_glove(rig, opts).measured_rig

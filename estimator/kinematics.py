@@ -37,10 +37,12 @@ def bone_direction(theta: ArrayLike, phi: ArrayLike) -> FloatArray:
                     axis=-1)
 
 
-def finger_chain(states: ArrayLike, mcp: ArrayLike, bones: ArrayLike) -> FingerChain:
+def finger_chain(states: ArrayLike, mcp: ArrayLike, bones: ArrayLike,
+                 dip: ArrayLike = DIP_COUPLING) -> FingerChain:
     """Joint and fingertip positions.
 
-    states: (..., 3) rad; mcp: (..., 3) m, MCP joint centres; bones: (..., 3) m, l1, l2, l3.
+    states: (..., 3) rad; mcp: (..., 3) m, MCP joint centres; bones: (..., 3) m, l1, l2, l3;
+    dip: θ_DIP / θ_PIP (the estimator's 2/3; the simulator gives a hand its own, per finger).
     Leading shapes broadcast against each other.
     """
     x = np.asarray(states, dtype=float)
@@ -49,7 +51,7 @@ def finger_chain(states: ArrayLike, mcp: ArrayLike, bones: ArrayLike) -> FingerC
     t_mcp, t_pip, phi = x[..., 0], x[..., 1], x[..., 2]
     d1 = bone_direction(t_mcp, phi)
     d2 = bone_direction(t_mcp + t_pip, phi)
-    d3 = bone_direction(t_mcp + (1.0 + DIP_COUPLING) * t_pip, phi)
+    d3 = bone_direction(t_mcp + (1.0 + np.asarray(dip, dtype=float)) * t_pip, phi)
     pip = p + length[..., 0:1] * d1
     dip = pip + length[..., 1:2] * d2
     tip = dip + length[..., 2:3] * d3
@@ -57,11 +59,12 @@ def finger_chain(states: ArrayLike, mcp: ArrayLike, bones: ArrayLike) -> FingerC
     return FingerChain(p_full, pip, dip, tip, d3)
 
 
-def distal_frame(states: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+def distal_frame(states: ArrayLike, dip: ArrayLike = DIP_COUPLING
+                 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """The distal bone's axes (d3, lateral, dorsal), each (..., 3): R_z(φ) R_y(Θ3) applied to
     e_x, e_y, e_z. A magnet's mounting offset is given in this frame."""
     x = np.asarray(states, dtype=float)
-    theta = x[..., 0] + (1.0 + DIP_COUPLING) * x[..., 1]
+    theta = x[..., 0] + (1.0 + np.asarray(dip, dtype=float)) * x[..., 1]
     phi = x[..., 2]
     along = bone_direction(theta, phi)
     zero = np.zeros_like(phi)
@@ -73,18 +76,26 @@ def distal_frame(states: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]
 
 
 def magnet_pose(states: ArrayLike, mcp: ArrayLike, bones: ArrayLike, polarity: int = 1,
-                offset: ArrayLike | None = None) -> tuple[FloatArray, FloatArray]:
+                offset: ArrayLike | None = None, dip: ArrayLike = DIP_COUPLING,
+                axis: ArrayLike | None = None) -> tuple[FloatArray, FloatArray]:
     """Magnet centre (m) and unit magnetisation axis (polarity · d3), both (..., 3).
 
     offset (..., 3) m: where the magnet's centre sits relative to the fingertip point T, in the
-    distal bone's frame (along the bone, lateral, dorsal); a ring puts it a few mm off axis."""
-    chain = finger_chain(states, mcp, bones)
+    distal bone's frame (along the bone, lateral, dorsal); a ring puts it a few mm off axis.
+    axis (..., 3): the magnet's axis in that frame when it is tilted on its ring (unit; None:
+    along the bone). dip: as in finger_chain."""
+    chain = finger_chain(states, mcp, bones, dip)
     centre = chain.tip
-    if offset is not None:
-        o = np.asarray(offset, dtype=float)
-        along, lateral, dorsal = distal_frame(states)
-        centre = centre + o[..., 0:1] * along + o[..., 1:2] * lateral + o[..., 2:3] * dorsal
-    return centre, polarity * chain.tip_direction
+    direction = chain.tip_direction
+    if offset is not None or axis is not None:
+        along, lateral, dorsal = distal_frame(states, dip)
+        if offset is not None:
+            o = np.asarray(offset, dtype=float)
+            centre = centre + o[..., 0:1] * along + o[..., 1:2] * lateral + o[..., 2:3] * dorsal
+        if axis is not None:
+            a = np.asarray(axis, dtype=float)
+            direction = a[..., 0:1] * along + a[..., 1:2] * lateral + a[..., 2:3] * dorsal
+    return centre, polarity * direction
 
 
 def full_angles(states: ArrayLike) -> FloatArray:

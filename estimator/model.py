@@ -117,6 +117,13 @@ def field_at_sensors(geom: Geometry, states: ArrayLike, model: FieldModel = "cyl
     x = np.asarray(states, dtype=float)
     centre, axis = magnet_pose(x, geom.mcp, geom.bones, geom.polarity,
                                geom.magnet_offset)  # (..., K, 3)
+    return magnets_field(geom, centre, axis, model, per_magnet)
+
+
+def magnets_field(geom: Geometry, centre: FloatArray, axis: FloatArray,
+                  model: FieldModel = "cylinder", per_magnet: bool = False) -> FloatArray:
+    """Field (µT, hand frame) at every sensor of the geometry's magnets with centres and unit
+    axes (..., K, 3): (..., N, 3), or (..., K, N, 3) with per_magnet."""
     obs = geom.sensor_positions[None, :, :]  # (1, N, 3)
     c = centre[..., :, None, :]
     u = axis[..., :, None, :]

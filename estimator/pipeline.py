@@ -21,6 +21,7 @@ from estimator.rig import Rig
 from estimator.solver import EstimateOptions, EstimateResult, estimate_sequence
 from estimator.solver.noise import estimate_noise
 from estimator.solver.sequence import Progress
+from estimator.timing import stage
 from estimator.uniform import (
     BackgroundMode,
     complement,
@@ -138,7 +139,8 @@ def estimate_recording(rig: Rig, rec: Recording, options: EstimateOptions,
     removed = None
     if fit is not None:
         removed = background_readings(geom, rec, fit, use_imu=mode == "imu")
-    meas = measurements(rig, rec, geom, iron, options.model, removed)
+    with stage("calibrations applied"):
+        meas = measurements(rig, rec, geom, iron, options.model, removed)
     model = compiled_model(geom, options.model)
     n = rec.n_frames
     y = meas.y.reshape(n, -1)

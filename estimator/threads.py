@@ -14,7 +14,8 @@ T = TypeVar("T")
 R = TypeVar("R")
 
 #: threads per runner (1: none are started)
-WORKERS = max(1, min(4, os.cpu_count() or 1))
+DEFAULT_WORKERS = max(1, min(4, os.cpu_count() or 1))
+WORKERS = DEFAULT_WORKERS
 
 
 class Runner(Protocol):

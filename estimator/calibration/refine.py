@@ -27,6 +27,7 @@ from estimator.model import Geometry, compiled_model, predict_readings
 from estimator.solver import EstimateOptions, EstimateResult, estimate_sequence
 from estimator.solver.noise import estimate_noise
 from estimator.solver.sequence import Progress
+from estimator.timing import stage
 
 FloatArray = NDArray[np.float64]
 ROUNDS = 2
@@ -75,8 +76,9 @@ def refine_rig(geom: Geometry, t: FloatArray, y: FloatArray, mask: NDArray[np.bo
         solved = np.all(np.isfinite(result.states[used]), axis=(1, 2))
         frames = used[solved]
         states = result.states[frames]
-        cal = self_calibrate(geom, relative[frames], usable[frames], states, np.zeros(3), noise,
-                             priors, options.model, state_mean=states, anchored=True)
+        with stage("rig refinement (bundle)"):
+            cal = self_calibrate(geom, relative[frames], usable[frames], states, np.zeros(3),
+                                 noise, priors, options.model, state_mean=states, anchored=True)
         geom = cal.correction.apply(geom)
         readings = (relative + predict_readings(geom, np.zeros((k, 3)), options.model)
                     ).reshape(n, -1)

@@ -8,7 +8,7 @@ measured rig (with errors) is produced beside it for the estimator to use.
 from __future__ import annotations
 
 import zlib
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
@@ -19,8 +19,8 @@ from estimator.calibration.iron import IronCalibration, SensorIron
 from estimator.errors import InputError
 from estimator.io.poses import Poses
 from estimator.io.recording import Recording
-from estimator.kinematics import full_angles
-from estimator.model import field_at_sensors, geometry
+from estimator.kinematics import DIP_COUPLING, full_angles, magnet_pose
+from estimator.model import geometry, magnets_field
 from estimator.rig import FINGERS, Finger, Rig
 from estimator.simulate.motions import Motion, figure8_orientation, turning_orientation
 
@@ -39,6 +39,11 @@ class SimulationOptions:
     magnet_offset_mm: the magnet centre sits this far off the bone axis (random direction
     across the bone); remanence_scale: true remanence / datasheet value.
     dropout: fraction of cells left empty at random.
+    Beyond the estimator's model (a harder glove): dip_ratio_error, each finger's θ_DIP/θ_PIP
+    is 2/3 plus up to this (uniform; the truth's DIP column follows it); magnet_tilt_deg, each
+    magnet's axis is tilted this far off the bone on its ring (random direction across it);
+    sensor_rotation_deg, each bracket sensor is turned this far about a random axis while the
+    measured rig keeps its nominal orientation.
     """
 
     noise_ut: float = 0.0
@@ -54,13 +59,17 @@ class SimulationOptions:
     magnet_offset_mm: float = 0.0
     remanence_scale: float = 1.0
     dropout: float = 0.0
+    dip_ratio_error: float = 0.0
+    magnet_tilt_deg: float = 0.0
+    sensor_rotation_deg: float = 0.0
     model: Literal["cylinder", "dipole"] = "cylinder"
     seed: int = 0
 
     def validate(self) -> SimulationOptions:
         for name in ("noise_ut", "quantisation_ut", "hard_iron_ut", "soft_iron",
                      "earth_field_ut", "turning_deg", "caliper_error_mm", "sensor_error_mm",
-                     "magnet_offset_mm", "dropout"):
+                     "magnet_offset_mm", "dropout", "dip_ratio_error", "magnet_tilt_deg",
+                     "sensor_rotation_deg"):
             value = getattr(self, name)
             if not np.isfinite(value) or value < 0:
                 raise InputError("options", f"{name} must be a number ≥ 0, not {value}")
@@ -83,6 +92,9 @@ class Glove:
     measured_rig: Rig
     iron: IronCalibration
     earth_field_world_ut: FloatArray
+    #: per finger: θ_DIP / θ_PIP, and the magnet's unit axis in the distal bone's frame
+    dip_ratio: dict[str, float] = field(default_factory=dict)
+    magnet_axis: dict[str, tuple[float, float, float]] = field(default_factory=dict)
 
 
 @dataclass
@@ -117,9 +129,31 @@ def draw_glove(rig: Rig, options: SimulationOptions) -> Glove:
         offset = np.asarray(finger.magnet_offset) + extra
         fingers[name] = replace(finger, magnet_offset=(offset[0], offset[1], offset[2]))
     magnet = replace(rig.magnet, remanence=rig.magnet.remanence * opts.remanence_scale)
-    true_rig = replace(rig, fingers=fingers, magnet=magnet)
-    return Glove(true_rig, _measured(rig, opts, rng), IronCalibration(
-        "truth", float(np.linalg.norm(earth_w)), iron, {}), earth_w)
+    measured = _measured(rig, opts, rng)
+    # beyond the model, from their own stream: the gloves above stay as they were
+    beyond = np.random.default_rng([opts.seed, 11])
+    dip: dict[str, float] = {}
+    axes: dict[str, tuple[float, float, float]] = {}
+    for name in rig.fingers:
+        dip[name] = DIP_COUPLING + beyond.uniform(-opts.dip_ratio_error, opts.dip_ratio_error)
+        tilt, angle = np.radians(opts.magnet_tilt_deg), beyond.uniform(0, 2 * np.pi)
+        axes[name] = (float(np.cos(tilt)), float(np.sin(tilt) * np.cos(angle)),
+                      float(np.sin(tilt) * np.sin(angle)))
+    sensors = tuple(replace(sensor, rotation=_turned(sensor.rotation_matrix,
+                                                     opts.sensor_rotation_deg, beyond))
+                    for sensor in rig.sensors) if opts.sensor_rotation_deg > 0 else rig.sensors
+    true_rig = replace(rig, fingers=fingers, magnet=magnet, sensors=sensors)
+    return Glove(true_rig, measured, IronCalibration(
+        "truth", float(np.linalg.norm(earth_w)), iron, {}), earth_w, dip, axes)
+
+
+def _turned(rotation: FloatArray, degrees: float, rng: np.random.Generator
+            ) -> tuple[tuple[float, float, float], ...]:
+    """A sensor's rotation matrix turned by `degrees` about a random axis (in the hand frame)."""
+    axis = rng.normal(size=3)
+    turn = Rotation.from_rotvec(np.radians(degrees) * axis / np.linalg.norm(axis)).as_matrix()
+    m = turn @ rotation
+    return tuple((float(r[0]), float(r[1]), float(r[2])) for r in m)
 
 
 def simulate(rig: Rig, motion: Motion, options: SimulationOptions) -> Simulation:
@@ -134,7 +168,10 @@ def simulate(rig: Rig, motion: Motion, options: SimulationOptions) -> Simulation
     if worn:
         geom = geometry(glove.true_rig, worn)
         idx = [FINGERS.index(f) for f in worn]
-        field_h += field_at_sensors(geom, motion.states[:, idx], opts.model)
+        centre, axis = magnet_pose(motion.states[:, idx], geom.mcp, geom.bones, geom.polarity,
+                                   geom.magnet_offset, np.array([glove.dip_ratio[f] for f in worn]),
+                                   np.array([glove.magnet_axis[f] for f in worn]))
+        field_h += magnets_field(geom, centre, axis, opts.model)
 
     rotation = _orientation(motion.t, opts)
     quats = None
@@ -146,7 +183,7 @@ def simulate(rig: Rig, motion: Motion, options: SimulationOptions) -> Simulation
         quats *= np.where(quats[:, :1] < 0, -1.0, 1.0)
 
     raw = np.empty_like(field_h)
-    for n, sensor in enumerate(rig.sensors):
+    for n, sensor in enumerate(glove.true_rig.sensors):
         iron = glove.iron.sensors[sensor.id]
         local = field_h[:, n] @ sensor.rotation_matrix  # R_nᵀ B, row-wise
         raw[:, n] = local @ np.linalg.inv(iron.soft_iron_inv).T + iron.offset_ut
@@ -163,7 +200,9 @@ def simulate(rig: Rig, motion: Motion, options: SimulationOptions) -> Simulation
     recording = Recording(motion.t.copy(), raw, rig.sensor_ids, quats, "simulation")
     fingers = list(rig.magnets_on) or list(FINGERS)
     idx = [FINGERS.index(f) for f in fingers]
-    truth = Poses(motion.t.copy(), fingers, np.degrees(full_angles(motion.states[:, idx])))
+    angles = full_angles(motion.states[:, idx])
+    angles[..., 2] = angles[..., 1] * np.array([glove.dip_ratio.get(f, DIP_COUPLING) for f in fingers])
+    truth = Poses(motion.t.copy(), fingers, np.degrees(angles))
     return Simulation(recording, truth, glove.true_rig, glove.measured_rig, glove.iron, earth_w)
 
 

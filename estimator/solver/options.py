@@ -15,6 +15,7 @@ Method = Literal["lm", "slsqp", "bfgs"]
 Prior = Literal["none", "filter", "smoother"]
 METHODS: tuple[Method, ...] = ("lm", "slsqp", "bfgs")
 PRIORS: tuple[Prior, ...] = ("none", "filter", "smoother")
+AUTO_COOLDOWN_S = 0.1  # reseed_cooldown_s=None with at least two readings per unknown
 
 #: Start poses per finger (θ_MCP, θ_PIP, φ_MCP in degrees) for (re-)seeding: open hand,
 #: half and full flexion, knuckle-only and PIP-only flexion, ab/adduction both ways.
@@ -42,9 +43,12 @@ class EstimateOptions:
     reseed_gain: a re-seeded solution is taken when its χ² is below this fraction.
     reseed_cooldown_s: after a re-seed attempt that found no better basin, no other attempt
     for this long (s). Such an attempt says the residual is model error; on sample-real4x8
-    39 of 42 attempts were, each 36 solves, most of the tracker's time. 0.1 s left the
-    estimates there as they were (3 re-seeds either way) at half the time. The live
-    estimator pauses longer (estimator.streaming.RESEED_COOLDOWN_S).
+    39 of 42 attempts were, each 36 solves, most of the tracker's time. None (default):
+    AUTO_COOLDOWN_S with at least two readings per unknown, where 0.1 s left the estimates
+    as they were (3 re-seeds either way) at half the time, else 0: four sensors for four
+    fingers have no redundancy to tell model error from a wrong basin, and the pause cost
+    them (bench/pipeline.py 4/4: 3.89° → 4.57°). The live estimator pauses longer
+    (estimator.streaming.RESEED_COOLDOWN_S).
     repair (smoother only): re-track stretches whose windowed χ² shows a wrong branch
     (estimator.solver.repair).
     max_sigma_deg, max_rate_sigma_dps: caps on the filter's standard deviations (see
@@ -68,7 +72,7 @@ class EstimateOptions:
     reseed_chi: float = 10.0
     reseed_gain: float = 0.25
     reseed_floor_ut: float = 1.0
-    reseed_cooldown_s: float = 0.1
+    reseed_cooldown_s: float | None = None
     repair: bool = True
     abd_prior_deg: float | None = 15.0
     max_iter: int = 100
@@ -90,7 +94,8 @@ class EstimateOptions:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise InputError(source, f"option {name} must be a positive number, not {value}")
-        if not (math.isfinite(self.reseed_cooldown_s) and self.reseed_cooldown_s >= 0):
+        if self.reseed_cooldown_s is not None and not (math.isfinite(self.reseed_cooldown_s)
+                                                       and self.reseed_cooldown_s >= 0):
             raise InputError(source, "option reseed_cooldown_s must be a number of seconds ≥ 0, "
                              f"not {self.reseed_cooldown_s}")
         if self.abd_prior_deg is not None and not (math.isfinite(self.abd_prior_deg)
@@ -100,6 +105,12 @@ class EstimateOptions:
         if self.max_iter < 1 or self.block < 1 or self.lookahead < 0:
             raise InputError(source, "max_iter and block must be ≥ 1, lookahead ≥ 0")
         return self
+
+    def cooldown_s(self, n_readings: int, n_unknowns: int) -> float:
+        """The re-seed pause (s) for a model with this many readings and unknowns."""
+        if self.reseed_cooldown_s is not None:
+            return self.reseed_cooldown_s
+        return AUTO_COOLDOWN_S if n_readings >= 2 * n_unknowns else 0.0
 
     def pose_prior_sd(self, n_fingers: int) -> NDArray[np.float64]:
         """σ (3K,) rad of the static pose prior per state (inf where there is none)."""

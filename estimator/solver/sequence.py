@@ -14,6 +14,7 @@ from estimator.solver.options import EstimateOptions
 from estimator.solver.repair import RepairSettings, repair
 from estimator.solver.result import EstimateResult, FrameStatus
 from estimator.solver.thesis import solve_thesis
+from estimator.timing import stage
 
 FloatArray = NDArray[np.float64]
 Progress = Callable[[int], None]
@@ -33,7 +34,7 @@ def make_tracker(model: _core.Model, options: EstimateOptions, dt: float) -> _co
         options.reseed_chi, options.reseed_gain, dt, options.max_iter, options.seeds(),
         np.radians(options.max_sigma_deg), np.radians(options.max_rate_sigma_dps))
     tracker.reseed_floor_ut = options.reseed_floor_ut
-    tracker.reseed_cooldown = round(options.reseed_cooldown_s / dt)
+    tracker.reseed_cooldown = round(options.cooldown_s(model.n_out, 3 * model.n_fingers) / dt)
     sd = options.pose_prior_sd(model.n_fingers)
     tracker.set_pose_prior(np.zeros(sd.size), np.ascontiguousarray(sd))
     return tracker
@@ -78,20 +79,22 @@ def _track(model: _core.Model, t: FloatArray, y: FloatArray, mask: NDArray[np.ui
     smooth = options.prior == "smoother"
     parts: list[tuple[FloatArray, NDArray[np.int8], FloatArray, NDArray[np.int8]]] = []
     start = 0
-    while start < n_frames:
-        end = min(n_frames, start + options.block)
-        stop = min(n_frames, end + options.lookahead) if smooth else end
-        states, status, cost, _, reseeded = tracker.run(
-            y[start:stop], mask[start:stop], t[start:stop], smooth, end - start)
-        n = end - start
-        parts.append((states[:n], status[:n], cost[:n], reseeded[:n]))
-        if progress is not None:
-            progress(n)
-        start = end
+    with stage("tracking"):
+        while start < n_frames:
+            end = min(n_frames, start + options.block)
+            stop = min(n_frames, end + options.lookahead) if smooth else end
+            states, status, cost, _, reseeded = tracker.run(
+                y[start:stop], mask[start:stop], t[start:stop], smooth, end - start)
+            n = end - start
+            parts.append((states[:n], status[:n], cost[:n], reseeded[:n]))
+            if progress is not None:
+                progress(n)
+            start = end
     states_all = np.concatenate([p[0] for p in parts])
     if smooth and options.repair:
-        states_all, _ = repair(model, tracker, t, y, mask, states_all, options.seeds(),
-                               RepairSettings(), options.pose_prior_sd(model.n_fingers))
+        with stage("repair"):
+            states_all, _ = repair(model, tracker, t, y, mask, states_all, options.seeds(),
+                                   RepairSettings(), options.pose_prior_sd(model.n_fingers))
     if smooth:
         # the smoothed states changed: recompute their residuals
         predicted = model.predict(np.ascontiguousarray(states_all))
