@@ -67,7 +67,12 @@ def segment_gesture(t: FloatArray, y: FloatArray, usable: NDArray[np.bool_],
         raise InputError(source, "no flexion found: the readings hardly change (did the fingers "
                          "with magnets bend?)")
     moving = change > 0.2 * peak
-    first = int(np.argmax(change > max(2.0, 0.02 * peak)))  # end of the rest phase
+    # the end of the rest phase: the change leaves what noise gives (σ per axis from the
+    # first half second's frame-to-frame steps, which a slow turn of the hand does not raise;
+    # 0.8 µT already averages 1.3 µT of change, and its peaks passed a fixed 2 µT)
+    steps = np.diff(np.where(ok[:n0, :, None], y[:n0], np.nan), axis=0)
+    sigma = float(1.4826 * np.nanmedian(np.abs(steps)) / np.sqrt(2.0)) if n0 > 1 else 0.0
+    first = int(np.argmax(change > max(2.0, 4.0 * np.nan_to_num(sigma), 0.02 * peak)))
     rest = (0, first)
     if t[first] - t[0] < MIN_REST_S:
         raise InputError(source, f"the hand was still for only {t[first] - t[0]:.1f} s at the "

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -79,6 +80,16 @@ def test_gesture_segmentation_and_bad_takes(example_rig: Rig) -> None:
         noise_ut=0.5, earth_field_ut=48, seed=1)).recording
     with pytest.raises(InputError, match="no flexion"):
         segment_gesture(flat.t, flat.raw, np.isfinite(flat.raw), "g.csv")
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_a_noisier_sensor_still_shows_the_rest_phase(example_rig: Rig, seed: int) -> None:
+    """0.8 µT noise (issue 11's harder gloves): its peaks passed the fixed 2 µT rest test."""
+    rig = replace(example_rig, magnets_on=("index",))
+    rec = simulate(rig, make_motion("gesture", 50.0, 14.0), SimulationOptions(
+        noise_ut=0.8, quantisation_ut=0.16, earth_field_ut=48, seed=seed)).recording
+    seg = segment_gesture(rec.t, rec.raw, np.isfinite(rec.raw), "g.csv")
+    assert rec.t[seg.rest[1]] > 1.5 and len(seg.bends) == 2
 
 
 @pytest.mark.parametrize(("content", "expected"), [
