@@ -5,7 +5,8 @@
 Simulated gloves with issue 3's imperfections (bench/pipeline.py: iron from a figure-eight, a
 self-calibration fit from a fitting gesture) for K/N = 4/8, 4/4 and 1/4 (the latter turning,
 with IMU quaternions); then ../shared/data/sample-real4x8 and sample-real1 when present
-(figure8 → iron, gesture → fit, test scored against truth.csv). Each test recording is fed to
+(figure8 → iron, gesture and tendon glide → fit, test scored against truth.csv; the simulated
+gloves' fits use a glide too). Each test recording is fed to
 `StreamingEstimator.feed` one frame at a time: per-frame latency p50/p95/p99/max (ms, wall
 clock; the CPU time of the feeding thread beside it, which other processes on the machine do
 not inflate), and the mean absolute error (°) over MCP, PIP, ab/adduction against the
@@ -64,10 +65,10 @@ class Run:
 
 def simulated(name: str, seed: int, seconds: float) -> Case:
     scenario = next(s for s in SCENARIOS if s.name == name)
-    takes = make_takes(scenario, seed, seconds)
+    takes = make_takes(scenario, seed, seconds, glide=True)
     sim = takes.test
-    return Case(f"{name} seed {seed}", takes.measured_rig, takes.iron, takes.fit,
-                sim.recording, sim.truth.angles)
+    return Case(f"{name} seed {seed}", takes.measured_rig, takes.iron,
+                takes.glide_fit or takes.fit, sim.recording, sim.truth.angles)
 
 
 def sample(folder: Path) -> Case:
@@ -75,7 +76,9 @@ def sample(folder: Path) -> Case:
     figure8 = read_recording(folder / "figure8.csv", rig)
     iron, _ = fit_iron(figure8.raw, usable_readings(rig, figure8, figure8.sensor_ids),
                        figure8.sensor_ids, "ellipsoid", figure8.source)
-    fit = calibrate_fit(rig, read_recording(folder / "gesture.csv", rig), iron)
+    glide = folder / "glide.csv"
+    fit = calibrate_fit(rig, read_recording(folder / "gesture.csv", rig), iron,
+                        glide=read_recording(glide, rig) if glide.is_file() else None)
     return Case(folder.name, rig, iron, fit, read_recording(folder / "test.csv", rig),
                 read_poses(folder / "truth.csv").angles)
 

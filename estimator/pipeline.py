@@ -197,14 +197,26 @@ def _with_estimated_field(geom: Geometry, model: _core.Model, t: FloatArray, y: 
             return static, "static", (f"no IMU; the hand kept still: {kept} leaves "
                                       f"{r_static:.2f} µT, near the noise ({sigma:.2f} µT)")
     field = _estimated_field(geom, model, t, y, mask, options, progress)
-    estimated = estimate_sequence(model, fingers, t, y - field @ uniform_basis(geom).T,
-                                  mask.astype(np.uint8), options, progress)
+    removed = np.ascontiguousarray(y - field @ uniform_basis(geom).T)
     if static is None:
+        estimated = estimate_sequence(model, fingers, t, removed, mask.astype(np.uint8), options,
+                                      progress)
         return estimated, "estimated", reason
+    # compared unrepaired (a turning hand leaves 10–20× the residual, a still one about 1×, and
+    # the repair moves a mean residual by a few per cent); repaired only if it is kept
+    plain = replace(options, repair=False)
+    estimated = estimate_sequence(model, fingers, t, removed, mask.astype(np.uint8), plain)
     r_est = float(np.nanmean(estimated.residual_ut))
     if r_static > TURNING_RESIDUAL_RATIO * r_est:
+        if options.repair:
+            estimated = estimate_sequence(model, fingers, t, removed, mask.astype(np.uint8),
+                                          options, progress)
+        elif progress is not None:
+            progress(len(t))
         return estimated, "estimated", (f"{reason}; the field turned (residual {r_est:.2f} µT "
                                         f"against {r_static:.2f} µT with the rest background)")
+    if progress is not None:
+        progress(len(t))  # the kept static pass stands for the last one
     return static, "static", (f"no IMU; the hand kept still: {kept} explains the readings as "
                               f"well as an estimated field ({r_static:.2f} against "
                               f"{r_est:.2f} µT)")
