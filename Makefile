@@ -34,6 +34,7 @@ pytest: install
 
 bench: install
 	$(BIN)/python bench/speed.py
+	$(BIN)/python bench/stages.py
 	$(BIN)/python bench/thesis_tables.py
 	$(BIN)/python bench/pipeline.py
 	$(BIN)/python bench/live.py
