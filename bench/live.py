@@ -10,7 +10,8 @@ gloves' fits use a glide too). Each test recording is fed to
 `StreamingEstimator.feed` one frame at a time: per-frame latency p50/p95/p99/max (ms, wall
 clock; the CPU time of the feeding thread beside it, which other processes on the machine do
 not inflate), and the mean absolute error (°) over MCP, PIP, ab/adduction against the
-offline `estimate_recording` (smoother, rig refinement) on the same recording.
+offline `estimate_recording` (smoother, rig refinement) on the same recording; for several
+fingers also per phase (how many fingers are bent: each alone, pairs, the fist).
 """
 
 from __future__ import annotations
@@ -114,6 +115,23 @@ def errors(e: FloatArray) -> str:
     return f"{np.nanmean(e):5.2f} {per[0]:5.2f} {per[1]:5.2f} {per[2]:5.2f}"
 
 
+PHASES = ("open hand", "one finger", "two fingers", "three fingers", "all four")
+
+
+def phase_rows(truth: FloatArray, live_err: FloatArray, off_err: FloatArray) -> list[str]:
+    """Mean error live/offline per phase of the truth: how many fingers are bent (MCP or PIP
+    above 10°) — each finger alone, pairs, the fist — over every finger of those frames."""
+    bent = np.sum(np.any(truth[:, :, :2] > 10.0, axis=2), axis=1)
+    rows = []
+    for count, label in enumerate(PHASES[:truth.shape[1] + 1]):
+        frames = bent == count
+        if frames.any():
+            rows.append(f"    {label:14s} {int(frames.sum()):5d} frames  live "
+                        f"{np.nanmean(live_err[frames]):5.2f}  offline "
+                        f"{np.nanmean(off_err[frames]):5.2f}")
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
@@ -137,6 +155,8 @@ def main() -> None:
               f"{p[0]:5.2f}/{p[1]:5.2f}/{p[2]:5.2f}/{run.wall_ms.max():6.1f} {cpu95:7.2f} "
               f"{errors(run.error):>22} {errors(off):>25} {run.background + '/' + off_bg:>11}  "
               f"p95<{GOAL_P95_MS:g} {verdict}")
+        if case.truth.shape[1] > 1:
+            print("\n".join(phase_rows(case.truth, run.error, off)))
 
 
 if __name__ == "__main__":
