@@ -18,6 +18,7 @@ from estimator.simulate import SimulationOptions, make_motion, simulate
 from estimator.solver import EstimateOptions
 from estimator.uniform import complement, resolve_mode, smooth_field, uniform_basis
 from tests.estimator.test_cli import run
+from tests.helpers import two_rows_of_four
 
 
 def one_finger(rig: Rig) -> Rig:
@@ -83,3 +84,28 @@ def test_smoothing_bridges_gaps() -> None:
     assert np.all(np.abs(out) < 10)
     np.testing.assert_allclose(out[10:30, 2], 1.0)
     np.testing.assert_allclose(out[10:30, 0], t[10:30], atol=1e-3)
+
+
+def test_auto_returns_the_repaired_estimate_when_the_field_turned(example_rig: Rig) -> None:
+    """auto compares the estimated-field pass before its repair and repairs it once kept: the
+    poses are those of background='estimated' (repaired), which here differ from unrepaired."""
+    rig = two_rows_of_four(example_rig)
+    sim = simulate(rig, make_motion("individual", 50.0, 10.0), SimulationOptions(
+        noise_ut=0.5, earth_field_ut=50.0, orientation="turning", turning_deg=35.0, seed=1))
+    auto = estimate_recording(rig, sim.recording, EstimateOptions())
+    assert auto.background == "estimated"
+    explicit = estimate_recording(rig, sim.recording, EstimateOptions(), background="estimated")
+    plain = estimate_recording(rig, sim.recording, EstimateOptions(repair=False),
+                               background="estimated")
+    assert np.array_equal(auto.states, explicit.states, equal_nan=True)
+    assert np.nanmax(np.abs(explicit.states - plain.states)) > np.radians(10.0)
+
+
+def test_the_reseed_pause_needs_two_readings_per_unknown() -> None:
+    options = EstimateOptions()
+    assert options.cooldown_s(24, 12) == pytest.approx(0.1)  # 4 fingers, 8 sensors
+    assert options.cooldown_s(12, 12) == 0.0  # 4 fingers, 4 sensors: no redundancy
+    assert options.cooldown_s(12, 3) == pytest.approx(0.1)  # 1 finger, 4 sensors
+    assert EstimateOptions(reseed_cooldown_s=0.3).cooldown_s(12, 12) == pytest.approx(0.3)
+    with pytest.raises(InputError, match="reseed_cooldown_s"):
+        EstimateOptions(reseed_cooldown_s=-1.0).validate()
