@@ -9,6 +9,11 @@ import pytest
 
 from tests.web.browser import ARGS, CHROMIUM, sync_api
 
+# Playwright's assertions wait 5 s by default. The pages answer within a second, but with the
+# machine's two cores busy elsewhere (a benchmark beside the suite) the 3D view's websocket and
+# a page's first fetch were seen taking longer, and two tests failed. Wait up to 20 s.
+sync_api.expect.set_options(timeout=20_000)
+
 
 @pytest.fixture(scope="module")
 def browser() -> Iterator[Any]:
