@@ -73,7 +73,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.settings, app.state.db, app.state.manager = settings, db, manager
         app.state.login_limiter = LoginLimiter(settings.login_attempts, settings.login_window_s)
         app.state.viewer = ViewerBridge()
-        app.state.viewer.start()
+        app.state.viewer.start(avoid_port=settings.port)
         try:
             yield
         finally:

@@ -128,11 +128,14 @@ async def finish_take(take_id: str, request: Request, response: Response, user: 
     manager: Manager = request.app.state.manager
     if kind in PAIRED and not wait:
         await asyncio.to_thread(_set_state, db, take_id, "fitting", f"fitting {SOURCES[kind]}")
+        # described before the fit starts: a take it rejects at once (no flexion) would
+        # otherwise answer `rejected` here, racing the fit thread
+        accepted = await asyncio.to_thread(_read, db, manager, take_id, None)
         task = asyncio.create_task(asyncio.to_thread(_compute, db, manager, take_id, user))
         _fits.add(task)
         task.add_done_callback(_fits.discard)
         response.status_code = status.HTTP_202_ACCEPTED
-        return await asyncio.to_thread(_read, db, manager, take_id, None)
+        return accepted
     result, described = await asyncio.to_thread(_compute, db, manager, take_id, user)
     if result.rejected:
         raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT,

@@ -46,10 +46,16 @@ CAMERA_OFFSET = np.array([-0.12, -0.22, 0.16])
 TYPICAL_CENTRE = (0.025, 0.0, -0.015)
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind((HOST, 0))
-        return int(s.getsockname()[1])
+def _free_port(avoid: int = 0) -> int:
+    """A free loopback port other than `avoid`: the server's own port is not bound yet while
+    its startup starts the viewer, so the kernel may offer it (seen in CI: the server then
+    could not bind)."""
+    while True:
+        with socket.socket() as s:
+            s.bind((HOST, 0))
+            port = int(s.getsockname()[1])
+        if port != avoid:
+            return port
 
 
 @dataclass
@@ -129,8 +135,9 @@ class ViewerBridge:
         self._waiting: dict[str, tuple[asyncio.AbstractEventLoop,
                                        asyncio.Future[viser.ClientHandle]]] = {}
 
-    def start(self) -> None:
-        self.port = _free_port()
+    def start(self, avoid_port: int = 0) -> None:
+        """Start viser on a free loopback port other than avoid_port (the server's own)."""
+        self.port = _free_port(avoid_port)
         self.server = viser.ViserServer(host=HOST, port=self.port, verbose=False)
         self.port = self.server.get_port()
         # no share button: viser's share opens a public tunnel, which must never exist here;
