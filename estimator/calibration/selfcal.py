@@ -14,12 +14,11 @@ deviations say which corrections the gesture identified.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from functools import partial
 
 import numpy as np
 from numpy.typing import NDArray
 
-from estimator import _core, threads
+from estimator import _core
 from estimator.calibration.bundle import GaussianPriors, frame_information, solve_bundle
 from estimator.model import FieldModel, Geometry, compiled_model, one_finger, uniform_basis
 
@@ -240,9 +239,8 @@ class _Problem:
         jg[:, :, 0] = -magnets / (1.0 + g[0])  # the field is linear in the gain
         jg[:, :, 1:4] = -self.basis
         k = self.geom.n_fingers
-        with threads.runner() as run:  # the fingers side by side
-            for f, columns in enumerate(run(partial(self._finger_columns, g, xs), range(k))):
-                jg[:, :, self._finger_globals(f)] = columns
+        for f in range(k):
+            jg[:, :, self._finger_globals(f)] = self._finger_columns(g, xs, f)
         if self.fit_sensors:
             # a sensor's readings depend on its own position only: moving every sensor along
             # one axis at once gives all of their derivatives along it from one prediction
