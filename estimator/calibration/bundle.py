@@ -68,16 +68,13 @@ def solve_bundle(residuals: Residuals, linearise: Linearise, globals0: FloatArra
     mu, nu, status, it = 1e-3, 2.0, 1, 0
     n_glob, p = g.size, x.shape[1]
     eye_p = np.eye(p)
-    info = np.zeros((n_glob, n_glob))
     blocks: tuple[FloatArray, FloatArray, FloatArray] | None = None
     for it in range(1, max_iter + 1):
         flat = jg.reshape(-1, n_glob)
-        jxt = np.swapaxes(jx, 1, 2)
         hgg = flat.T @ flat + np.diag(wg)
-        hgx = np.swapaxes(jg, 1, 2) @ jx
-        hxx = jxt @ jx + wx[:, :, None] * eye_p
+        hgx, hxx = _frame_blocks(jg, jx, wx)
         bg = flat.T @ r.ravel() + wg * (g - priors.global_mean)
-        bx = (jxt @ r[:, :, None])[:, :, 0] + wx * (x - x_mean)
+        bx = (np.swapaxes(jx, 1, 2) @ r[:, :, None])[:, :, 0] + wx * (x - x_mean)
         # held on a bound: the gradient points outwards
         held = ((x <= lower) & (bx > 0)) | ((x >= upper) & (bx < 0))
         free = (~held).astype(float)
@@ -103,14 +100,24 @@ def solve_bundle(residuals: Residuals, linearise: Linearise, globals0: FloatArra
             status = 0
             break
         r, jg, jx = linearise(g, x)
-    return BundleResult(g, x, cost, _information(*blocks) if blocks else info, status, it)
+    info = _information(*blocks) if blocks else np.zeros((n_glob, n_glob))
+    return BundleResult(g, x, cost, info, status, it)
 
 
 def _information(hgg: FloatArray, hgx: FloatArray, hxx: FloatArray) -> FloatArray:
     """The globals' information with the frames' states eliminated (Schur complement)."""
-    eliminated: FloatArray = np.linalg.solve(hxx, np.swapaxes(hgx, 1, 2)).astype(np.float64)
+    eliminated = np.asarray(np.linalg.solve(hxx, np.swapaxes(hgx, 1, 2)), dtype=np.float64)
     out: FloatArray = np.subtract(hgg, _frame_sum(hgx, eliminated))
     return out
+
+
+def _frame_blocks(jg: FloatArray, jx: FloatArray, wx: FloatArray
+                  ) -> tuple[FloatArray, FloatArray]:
+    """Per frame, the normal equations' globals × states block (F, G, P) and states block
+    (F, P, P) with the states' prior weights wx (F, P)."""
+    hgx: FloatArray = np.swapaxes(jg, 1, 2) @ jx
+    hxx: FloatArray = np.swapaxes(jx, 1, 2) @ jx + wx[:, :, None] * np.eye(jx.shape[2])
+    return hgx, hxx
 
 
 def _damped_step(hgg: FloatArray, hgx: FloatArray, hxx: FloatArray, bg: FloatArray,
@@ -122,7 +129,7 @@ def _damped_step(hgg: FloatArray, hgx: FloatArray, hxx: FloatArray, bg: FloatArr
     inv_bx = np.linalg.solve(dxx, bx[:, :, None])[:, :, 0]  # (F, P)
     schur = dgg - _frame_sum(hgx, inv_hxg)
     rhs = bg - _frame_sum(hgx, inv_bx)
-    dg: FloatArray = -np.linalg.solve(schur, rhs).astype(np.float64)
+    dg = -np.asarray(np.linalg.solve(schur, rhs), dtype=np.float64)
     dx: FloatArray = -(inv_bx + inv_hxg @ dg)
     return dg, dx
 
@@ -139,9 +146,6 @@ def frame_information(jg: FloatArray, jx: FloatArray, state_sd: FloatArray) -> F
     or (F, P)); summed over frames plus the globals' prior it is BundleResult.information
     (bounds aside): summing a subset says what those frames alone tell."""
     wx = np.broadcast_to(1.0 / state_sd ** 2, (jx.shape[0], jx.shape[2]))
-    jgt = np.swapaxes(jg, 1, 2)
-    hgg = jgt @ jg
-    hgx = jgt @ jx
-    hxx = np.swapaxes(jx, 1, 2) @ jx + wx[:, :, None] * np.eye(jx.shape[2])
-    out: FloatArray = hgg - hgx @ np.linalg.solve(hxx, np.swapaxes(hgx, 1, 2))
+    hgx, hxx = _frame_blocks(jg, jx, wx)
+    out: FloatArray = np.swapaxes(jg, 1, 2) @ jg - hgx @ np.linalg.solve(hxx, np.swapaxes(hgx, 1, 2))
     return out
