@@ -86,6 +86,7 @@ def _candidates(run: Runner, model: _core.Model, y: FloatArray, mask: Mask, curr
                 s = base.copy()
                 s[3 * finger:3 * finger + 3] = seed
                 starts.append(s)
+
     def solve(chunk: list[FloatArray]) -> list[tuple[FloatArray, float]]:
         out = []
         for x0 in chunk:
@@ -217,53 +218,43 @@ def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatAr
     costs = _Costs(noise, 2.0 / 3.0 * tracker.accel_psd * dt ** 3, np.zeros(p), 1.0 / sd ** 2)
     window = max(3, round(settings.window_s / dt))
     pad = max(3, round(settings.pad_s / dt))
-    with threads.runner() as run:
-        replaced = _rounds(run, model, tracker, t, y, mask, states, seeds, settings, costs,
-                           init_cov, dof, window, pad)
+    with threads.runner() as run:  # the candidates side by side
+        replaced = 0
+        tried: set[tuple[int, int]] = set()
+        for _ in range(settings.rounds):
+            predicted = model.predict(np.ascontiguousarray(states))
+            residual = np.where(mask.astype(bool), y - predicted, 0.0)
+            chi2 = np.sum(residual ** 2, axis=1) / noise ** 2
+            segments = flagged_segments(chi2, dof, window, settings.z)
+            if not segments:
+                break
+            changed = False
+            for a, b in segments:
+                if (a, b) in tried:
+                    continue  # unchanged since a round that found nothing better
+                tried.add((a, b))
+                lo, hi = max(0, a - pad), min(n_frames, b + pad)
+                m = a + int(np.argmax(chi2[a:b]))
+                anchors = [np.zeros(p), states[lo], states[hi - 1]]
+                cands = _candidates(run, model, y[m], mask[m], states[m], chi2[m], anchors, seeds,
+                                    noise, tracker.max_iter, settings.candidates)
+
+                segment = _Segment(model, tracker, m, t, y, mask, init_cov, costs, settings)
+                # a cheap screen over a short window around m, then the whole padded segment
+                near = (max(lo, m - 2 * window), min(hi, m + 2 * window))
+                near_now = _objective_on(model, states, y, mask, near, m, costs)
+                whole = _objective_on(model, states, y, mask, (lo, hi), m, costs)
+                screened = segment.better(run, cands, near, near_now)
+                cands = [x for x, ok in zip(cands, screened, strict=True) if ok is not None]
+                best, best_cost = None, np.inf
+                for found in segment.better(run, cands, (lo, hi), whole):
+                    if found is not None and found[1] < best_cost:
+                        best, best_cost = found
+                if best is not None:
+                    states[lo:hi] = best
+                    replaced += 1
+                    changed = True
+            if not changed:
+                break
     tracker.initialised = False
     return states, replaced
-
-
-def _rounds(run: Runner, model: _core.Model, tracker: _core.Tracker, t: FloatArray,
-            y: FloatArray, mask: Mask, states: FloatArray, seeds: FloatArray,
-            settings: RepairSettings, costs: _Costs, init_cov: FloatArray, dof: FloatArray,
-            window: int, pad: int) -> int:
-    """repair's passes over the flagged segments; states are replaced in place."""
-    noise, p, n_frames = costs.noise_ut, states.shape[1], states.shape[0]
-    replaced = 0
-    tried: set[tuple[int, int]] = set()
-    for _ in range(settings.rounds):
-        residual = np.where(mask.astype(bool), y - model.predict(np.ascontiguousarray(states)), 0.0)
-        chi2 = np.sum(residual ** 2, axis=1) / noise ** 2
-        segments = flagged_segments(chi2, dof, window, settings.z)
-        if not segments:
-            break
-        changed = False
-        for a, b in segments:
-            if (a, b) in tried:
-                continue  # unchanged since a round that found nothing better
-            tried.add((a, b))
-            lo, hi = max(0, a - pad), min(n_frames, b + pad)
-            m = a + int(np.argmax(chi2[a:b]))
-            anchors = [np.zeros(p), states[lo], states[hi - 1]]
-            cands = _candidates(run, model, y[m], mask[m], states[m], chi2[m], anchors, seeds,
-                                noise, tracker.max_iter, settings.candidates)
-
-            segment = _Segment(model, tracker, m, t, y, mask, init_cov, costs, settings)
-            # a cheap screen over a short window around m, then the whole padded segment
-            near = (max(lo, m - 2 * window), min(hi, m + 2 * window))
-            near_now = _objective_on(model, states, y, mask, near, m, costs)
-            whole = _objective_on(model, states, y, mask, (lo, hi), m, costs)
-            screened = segment.better(run, cands, near, near_now)
-            cands = [x for x, ok in zip(cands, screened, strict=True) if ok is not None]
-            best, best_cost = None, np.inf
-            for found in segment.better(run, cands, (lo, hi), whole):
-                if found is not None and found[1] < best_cost:
-                    best, best_cost = found
-            if best is not None:
-                states[lo:hi] = best
-                replaced += 1
-                changed = True
-        if not changed:
-            break
-    return replaced
