@@ -34,6 +34,8 @@ FloatArray = NDArray[np.float64]
 #: In 'auto' without an IMU, the estimated field replaces the rest background only when the
 #: rest background leaves this many times the residual (a turned hand: ten times or more).
 TURNING_RESIDUAL_RATIO = 2.0
+#: frames solved to bound what an estimated field could leave (_field_floor)
+FLOOR_FRAMES = 200
 
 
 @dataclass(frozen=True)
@@ -178,7 +180,8 @@ def _with_estimated_field(geom: Geometry, model: _core.Model, t: FloatArray, y: 
     (the fit's, or none) unless it leaves TURNING_RESIDUAL_RATIO times the residual. A still
     hand's rest background is known better than a field estimated along with the poses, which
     also soaks up calibration errors. The static pass runs first: when its residual is already
-    below that ratio times what noise alone leaves with the field estimated, the other two
+    below that ratio times what noise alone leaves with the field estimated, or times what a
+    field fitted to each frame leaves on a sample of frames (_field_floor), the other two
     passes cannot win and are skipped."""
     fingers = list(geom.fingers)
     kept = "the fit's rest background" if fit else "no background removed"
@@ -196,6 +199,13 @@ def _with_estimated_field(geom: Geometry, model: _core.Model, t: FloatArray, y: 
                 progress(2 * len(t))  # the skipped passes' share
             return static, "static", (f"no IMU; the hand kept still: {kept} leaves "
                                       f"{r_static:.2f} µT, near the noise ({sigma:.2f} µT)")
+        r_best = _field_floor(geom, y, mask, static, options)
+        if r_static <= TURNING_RESIDUAL_RATIO * r_best:
+            if progress is not None:
+                progress(2 * len(t))  # the skipped passes' share
+            return static, "static", (f"no IMU; the hand kept still: {kept} explains the "
+                                      f"readings as well as an estimated field could "
+                                      f"({r_static:.2f} against at least {r_best:.2f} µT)")
     field = _estimated_field(geom, model, t, y, mask, options, progress)
     removed = np.ascontiguousarray(y - field @ uniform_basis(geom).T)
     if static is None:
@@ -220,6 +230,32 @@ def _with_estimated_field(geom: Geometry, model: _core.Model, t: FloatArray, y: 
     return static, "static", (f"no IMU; the hand kept still: {kept} explains the readings as "
                               f"well as an estimated field ({r_static:.2f} against "
                               f"{r_est:.2f} µT)")
+
+
+def _field_floor(geom: Geometry, y: FloatArray, mask: NDArray[np.bool_], static: EstimateResult,
+                 options: EstimateOptions) -> float:
+    """About the least mean residual per reading (µT) an estimated field can leave: on up to
+    FLOOR_FRAMES frames spread over the recording, each solved alone with its field projected
+    out, from the static pass's states. Without the motion prior and with a field of its own
+    per frame, a frame fits at least as well as the estimated pass can make it (inf when no
+    frame has every reading)."""
+    q = complement(geom)
+    projected = compiled_model(geom, options.model)
+    projected.set_projection(q)
+    flat = static.states.reshape(len(static.t), -1)
+    usable = np.all(mask, axis=1) & np.all(np.isfinite(flat), axis=1)
+    frames = np.flatnonzero(usable)
+    if frames.size == 0:
+        return float("inf")
+    frames = frames[np.unique(np.linspace(0, frames.size - 1, min(frames.size, FLOOR_FRAMES))
+                              .astype(int))]
+    ones = np.ones(q.shape[0], dtype=np.uint8)
+    left = []
+    for i in frames:
+        _, _, cost = projected.solve_frame(np.ascontiguousarray(q @ y[i]), ones,
+                                           np.ascontiguousarray(flat[i]), 1.0, options.max_iter)
+        left.append(np.sqrt(cost / q.shape[1]))
+    return float(np.mean(left))
 
 
 def _estimated_field(geom: Geometry, model: _core.Model, t: FloatArray, y: FloatArray,

@@ -72,7 +72,7 @@ def refine_rig(geom: Geometry, t: FloatArray, y: FloatArray, mask: NDArray[np.bo
     priors = replace(default_priors(k), mcp_rad=sd, pip_rad=sd, abd_rad=sd)
     used = np.unique(np.linspace(0, n - 1, min(n, FRAMES)).astype(int))
     result, residuals = first, [float(np.nanmean(first.residual_ut))]
-    for _ in range(ROUNDS):
+    for done in range(1, ROUNDS + 1):
         solved = np.all(np.isfinite(result.states[used]), axis=(1, 2))
         frames = used[solved]
         states = result.states[frames]
@@ -82,9 +82,11 @@ def refine_rig(geom: Geometry, t: FloatArray, y: FloatArray, mask: NDArray[np.bo
         geom = cal.correction.apply(geom)
         readings = (relative + predict_readings(geom, np.zeros((k, 3)), options.model)
                     ).reshape(n, -1)
+        # an estimate before the last only seeds the next bundle: repaired only in the last
+        last = options if done == ROUNDS else replace(options, repair=False)
         result = estimate_sequence(compiled_model(geom, options.model), list(geom.fingers), t,
                                    np.ascontiguousarray(np.where(mask, readings, 0.0)),
-                                   mask.astype(np.uint8), options, progress)
+                                   mask.astype(np.uint8), last, progress)
         residuals.append(float(np.nanmean(result.residual_ut)))
     steps = " → ".join(f"{r:.2f}" for r in residuals)
     return Refined(result, f"rig refined on this recording ({ROUNDS} rounds; "

@@ -12,7 +12,7 @@ import pytest
 from estimator.errors import InputError
 from estimator.io import write_recording
 from estimator.model import compiled_model, geometry, predict_readings
-from estimator.pipeline import estimate_recording
+from estimator.pipeline import _field_floor, estimate_recording, measurements
 from estimator.rig import Rig
 from estimator.simulate import SimulationOptions, make_motion, simulate
 from estimator.solver import EstimateOptions
@@ -109,3 +109,34 @@ def test_the_reseed_pause_needs_two_readings_per_unknown() -> None:
     assert EstimateOptions(reseed_cooldown_s=0.3).cooldown_s(12, 12) == pytest.approx(0.3)
     with pytest.raises(InputError, match="reseed_cooldown_s"):
         EstimateOptions(reseed_cooldown_s=-1.0).validate()
+
+
+@pytest.mark.parametrize("turning", [False, True])
+def test_the_field_floor_is_below_what_the_estimated_pass_leaves(example_rig: Rig,
+                                                                  turning: bool) -> None:
+    """auto keeps the static background, skipping the estimated-field passes, when it leaves
+    at most twice _field_floor: that must not exceed what the estimated pass itself leaves."""
+    rig = two_rows_of_four(example_rig)
+    sim = simulate(rig, make_motion("individual", 50.0, 8.0), SimulationOptions(
+        noise_ut=0.5, earth_field_ut=50.0 if turning else 0.0,
+        orientation="turning" if turning else "still", turning_deg=35.0, seed=2))
+    geom = geometry(rig)
+    options = EstimateOptions(noise_ut=0.5)
+    meas = measurements(rig, sim.recording, geom)
+    n = sim.recording.n_frames
+    y, mask = meas.y.reshape(n, -1), meas.usable.reshape(n, -1)
+    static = estimate_recording(rig, sim.recording, options, background="static", refine=False)
+    estimated = estimate_recording(rig, sim.recording, options, background="estimated",
+                                   refine=False)
+    floor = _field_floor(geom, y, mask, static, options)
+    r_static = float(np.nanmean(static.residual_ut))
+    r_estimated = float(np.nanmean(estimated.residual_ut))
+    assert floor <= r_estimated
+    assert floor >= 0.5 * np.sqrt((24 - 12 - 3) / 24)  # a least squares fit leaves some noise
+    if turning:  # the turning field left in: many times what an estimated field leaves
+        assert r_static > 10 * floor
+    else:
+        assert r_static <= 2 * floor
+        auto = estimate_recording(rig, sim.recording, options, refine=False)
+        assert auto.background == "static" and "could" in auto.message
+        assert np.array_equal(auto.states, static.states, equal_nan=True)

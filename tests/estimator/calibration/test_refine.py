@@ -21,24 +21,26 @@ GLOVE = SimulationOptions(noise_ut=0.5, earth_field_ut=48.0, caliper_error_mm=3.
 
 
 def test_refinement_on_the_recording_lowers_the_error(example_rig: Rig) -> None:
-    """Four magnets, eight sensors, a caliper rig: the gesture leaves the bone splits open,
-    the session's curled fingers and fist pin them down."""
+    """Four magnets, eight sensors, caliper rigs: the gesture leaves the bone splits open, the
+    session's curled fingers and fist pin them down. On a short session one glove may come
+    out worse (seed 3 here: 2.3° → 2.6°), so the mean over three gloves is judged
+    (3.2° → 2.7° when written)."""
     rig = two_rows_of_four(example_rig)
-    gesture = simulate(rig, make_motion("gesture", 50.0, 14.0), GLOVE)
-    fit = calibrate_fit(gesture.measured_rig, gesture.recording, None)
-    assert fit.sensor_background == "rest"
-    test = simulate(rig, make_motion("session", 50.0, 14.0), GLOVE)
-    errors, results = [], []
-    for on in (False, True):
-        result = estimate_recording(gesture.measured_rig, test.recording, EstimateOptions(),
-                                    fit=fit, background="static", refine=on)
-        errors.append(float(np.nanmean(np.abs(result.poses().angles - test.truth.angles)
-                                       [:, :, [0, 1, 3]])))
-        results.append(result)
-    assert results[0].refined == ""
-    assert "refined" in results[1].refined
-    assert results[1].estimated_fraction == 1.0
-    assert errors[1] < 0.85 * errors[0]
+    errors: dict[bool, list[float]] = {False: [], True: []}
+    for seed in (1, 2, 3):
+        glove = replace(GLOVE, seed=seed)
+        gesture = simulate(rig, make_motion("gesture", 50.0, 14.0), glove)
+        fit = calibrate_fit(gesture.measured_rig, gesture.recording, None)
+        assert fit.sensor_background == "rest"
+        test = simulate(rig, make_motion("session", 50.0, 14.0), glove)
+        for on in (False, True):
+            result = estimate_recording(gesture.measured_rig, test.recording, EstimateOptions(),
+                                        fit=fit, background="static", refine=on)
+            assert ("refined" in result.refined) if on else result.refined == ""
+            assert result.estimated_fraction == 1.0
+            errors[on].append(float(np.nanmean(np.abs(result.poses().angles
+                                                      - test.truth.angles)[:, :, [0, 1, 3]])))
+    assert np.mean(errors[True]) < 0.9 * np.mean(errors[False]), errors
 
 
 def test_refinement_applies_only_where_the_recording_can_carry_it(example_rig: Rig) -> None:
