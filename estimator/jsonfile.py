@@ -13,19 +13,31 @@ from numpy.typing import NDArray
 from estimator.errors import InputError
 
 FloatArray = NDArray[np.float64]
+#: no rig, iron or fit file comes near this; a larger one is not one of them
+MAX_JSON_BYTES = 10_000_000
 
 
 def read_json(path: str | Path, what: str) -> Any:
     """The parsed content of a JSON file; `what` names it in the error ("rig file", ...)."""
     source = str(path)
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        data = Path(path).read_bytes()
     except OSError as exc:
         raise InputError(source, f"cannot read {what} ({exc.strerror})") from None
+    if len(data) > MAX_JSON_BYTES:
+        raise InputError(source, f"{len(data):,} bytes is too large for a {what} "
+                         f"(at most {MAX_JSON_BYTES:,})")
+    try:
+        text = data.decode("utf-8-sig")  # a byte-order mark, as some editors write, is fine
+    except UnicodeDecodeError as exc:
+        raise InputError(source, f"not a UTF-8 text file (byte {exc.start}): a {what} is "
+                         "JSON text") from None
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
         raise InputError(source, f"not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    except RecursionError:
+        raise InputError(source, f"not a {what}: its JSON is nested too deeply") from None
 
 
 def read_json_object(path: str | Path, what: str) -> dict[str, Any]:

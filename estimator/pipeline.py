@@ -16,10 +16,12 @@ from estimator.calibration import refine as rig_refinement
 from estimator.calibration.gesture import FitCalibration, apply_fit_to_rig, background_readings
 from estimator.calibration.iron import IronCalibration, apply_iron
 from estimator.io.recording import Recording
+from estimator.misfit import misfit
 from estimator.model import Geometry, compiled_model, geometry, predict_readings, uniform_basis
 from estimator.rig import Rig
 from estimator.solver import EstimateOptions, EstimateResult, estimate_sequence
 from estimator.solver.noise import estimate_noise
+from estimator.solver.result import FrameStatus
 from estimator.solver.sequence import Progress
 from estimator.timing import stage
 from estimator.uniform import (
@@ -169,7 +171,23 @@ def estimate_recording(rig: Rig, rec: Recording, options: EstimateOptions,
     result.background = mode
     result.message = reason
     result.refined = refined
+    _judge_fit(result, model, y, mask, options)
     return result
+
+
+def _judge_fit(result: EstimateResult, model: _core.Model, y: FloatArray,
+               mask: NDArray[np.bool_], options: EstimateOptions) -> None:
+    """Set the result's misfit frames and culprit (estimator.misfit)."""
+    n = result.n_frames
+    noise = options.noise_ut or estimate_noise(y, mask)
+    states = np.ascontiguousarray(np.nan_to_num(result.states.reshape(n, -1)))
+    predicted = np.where(mask, model.predict(states), 0.0)
+    used = np.maximum(mask.sum(axis=1), 1)
+    field = np.sqrt(np.sum(predicted ** 2, axis=1) / used)
+    field[result.status == FrameStatus.FAILED] = np.nan
+    found = misfit(result.residual_ut, noise, field)
+    result.misfit = found.frames
+    result.misfit_culprit = found.culprit
 
 
 def _with_estimated_field(geom: Geometry, model: _core.Model, t: FloatArray, y: FloatArray,

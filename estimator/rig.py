@@ -118,6 +118,15 @@ def _mm(metres: float) -> float:
 DEFAULT_RIG_PATH = Path(__file__).parent / "data" / "default_rig.json"
 
 
+#: plausibility bounds (formats.md: never a silent guess): a finger bone is at most 120 mm, a
+#: joint centre or sensor within 300 mm of the bracket, a fingertip magnet at most 30 mm long
+#: and no permanent magnet's remanence above 2 T
+MAX_BONE_MM = 120.0
+MAX_POSITION_MM = 300.0
+MAX_MAGNET_MM = 30.0
+MAX_REMANENCE_T = 2.0
+
+
 def default_rig() -> Rig:
     """The example rig of formats.md: four fingers, four sensors in a row."""
     return load_rig(DEFAULT_RIG_PATH)
@@ -145,9 +154,13 @@ def rig_from_dict(data: Any, source: str = "rig") -> Rig:
         if not isinstance(entry, dict):
             raise InputError(source, f"key '{key}' must be an object")
         mcp = _vector(entry.get("mcp_mm"), f"{key}.mcp_mm", source)
+        if max(abs(v) for v in mcp) > MAX_POSITION_MM:
+            raise InputError(source, f"key '{key}.mcp_mm' must be within ±{MAX_POSITION_MM:g} mm "
+                             "of the bracket")
         bones = _vector(entry.get("bones_mm"), f"{key}.bones_mm", source)
-        if min(bones) <= 0:
-            raise InputError(source, f"key '{key}.bones_mm' must hold positive lengths")
+        if min(bones) <= 0 or max(bones) > MAX_BONE_MM:
+            raise InputError(source, f"key '{key}.bones_mm' must hold lengths between 0 and "
+                             f"{MAX_BONE_MM:g} mm, not {list(bones)}")
         offset = (0.0, 0.0, 0.0)
         if "magnet_offset_mm" in entry:
             offset = _vector(entry["magnet_offset_mm"], f"{key}.magnet_offset_mm", source)
@@ -167,8 +180,11 @@ def rig_from_dict(data: Any, source: str = "rig") -> Rig:
     if dup:
         raise InputError(source, f"key 'sensors': duplicate sensor id {dup[0]!r}")
 
-    magnet = _magnet(data.get("magnet", {}), source)
-    magnets_on = data.get("magnets_on", list(fingers))
+    # never a silent guess: the magnet and who wears it decide every field the model predicts
+    magnet = _magnet(_require(data, "magnet", dict, source), source)
+    magnets_on = _require(data, "magnets_on", list, source)
+    if not magnets_on:
+        raise InputError(source, "key 'magnets_on' must name at least one finger")
     if not isinstance(magnets_on, list) or not all(isinstance(m, str) for m in magnets_on):
         raise InputError(source, "key 'magnets_on' must be a list of finger names")
     for m in magnets_on:
@@ -214,7 +230,10 @@ def _sensor(entry: Any, key: str, source: str) -> Sensor:
     sid = entry.get("id")
     if not isinstance(sid, str) or not sid or not sid.replace("-", "").replace("_", "").isalnum():
         raise InputError(source, f"key '{key}.id' must be a non-empty name of letters, digits, - or _")
-    position = _si(_vector(entry.get("position_mm"), f"{key}.position_mm", source))
+    position_mm = _vector(entry.get("position_mm"), f"{key}.position_mm", source)
+    if max(abs(v) for v in position_mm) > MAX_POSITION_MM:
+        raise InputError(source, f"key '{key}.position_mm' must be within ±{MAX_POSITION_MM:g} mm")
+    position = _si(position_mm)
     rotation = entry.get("rotation")
     rot: tuple[tuple[float, float, float], ...] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0),
                                                     (0.0, 0.0, 1.0))
@@ -242,10 +261,12 @@ def _magnet(entry: Any, source: str) -> Magnet:
                        "magnet.diameter_mm", source)
     remanence = _number(entry.get("remanence_T", defaults.remanence), "magnet.remanence_T", source)
     polarity = entry.get("polarity", 1)
-    if length <= 0 or diameter <= 0:
-        raise InputError(source, "keys 'magnet.length_mm' and 'magnet.diameter_mm' must be positive")
-    if remanence <= 0:
-        raise InputError(source, "key 'magnet.remanence_T' must be positive")
+    if not (0 < length <= MAX_MAGNET_MM and 0 < diameter <= MAX_MAGNET_MM):
+        raise InputError(source, "keys 'magnet.length_mm' and 'magnet.diameter_mm' must be "
+                         f"between 0 and {MAX_MAGNET_MM:g} mm")
+    if not 0 < remanence <= MAX_REMANENCE_T:
+        raise InputError(source, f"key 'magnet.remanence_T' must be between 0 and "
+                         f"{MAX_REMANENCE_T:g} T (NdFeB reaches about 1.45 T), not {remanence:g}")
     if polarity not in (1, -1) or isinstance(polarity, bool):
         raise InputError(source, f"key 'magnet.polarity' must be 1 or -1, not {polarity!r}")
     return Magnet(length / 1000.0, diameter / 1000.0, remanence, int(polarity))

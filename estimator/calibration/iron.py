@@ -11,7 +11,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from estimator.errors import InputError
+from estimator.io.recording import MAX_READING_UT
 from estimator.jsonfile import number_array, read_json_object
+
+#: a soft-iron correction stretches or shrinks a reading by at most this factor (a sensor
+#: beside a steel screw reaches about 1.5; beyond 5 the file is not an iron calibration)
+MAX_SOFT_IRON = 5.0
 
 FloatArray = NDArray[np.float64]
 
@@ -66,10 +71,16 @@ def iron_from_dict(data: dict[str, Any], source: str = "iron calibration",
         if not isinstance(entry, dict):
             raise InputError(source, f"key '{key}' must be an object")
         offset = number_array(entry.get("offset_uT"), (3,), f"{key}.offset_uT", source)
+        if np.any(np.abs(offset) > MAX_READING_UT):
+            raise InputError(source, f"key '{key}.offset_uT' must be within "
+                             f"±{MAX_READING_UT:g} µT (no magnetometer reads beyond 100 mT)")
         soft = entry.get("soft_iron_inv", [[1, 0, 0], [0, 1, 0], [0, 0, 1]])
         inv = number_array(soft, (3, 3), f"{key}.soft_iron_inv", source)
-        if abs(np.linalg.det(inv)) < 1e-6:
-            raise InputError(source, f"key '{key}.soft_iron_inv' is singular")
+        stretch = np.linalg.svd(inv, compute_uv=False)
+        if stretch.min() < 1 / MAX_SOFT_IRON or stretch.max() > MAX_SOFT_IRON:
+            raise InputError(source, f"key '{key}.soft_iron_inv' stretches the readings by "
+                             f"{stretch.min():.3g}–{stretch.max():.3g}: a soft-iron correction "
+                             f"stays within 1/{MAX_SOFT_IRON:g}–{MAX_SOFT_IRON:g}")
         sensors[sid] = SensorIron(offset, inv)
     missing = data.get("missing_sensors", [])
     if not isinstance(missing, list) or not all(isinstance(m, str) for m in missing):

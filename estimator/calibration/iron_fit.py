@@ -16,7 +16,7 @@ gain common to all sensors is left to the fitting gesture (conventions.md).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -34,6 +34,8 @@ IRON_METHODS: tuple[IronMethod, ...] = ("naive", "freescale", "ellipsoid")
 MIN_COVERAGE = 0.35
 #: A sensor with fewer complete readings is taken as dead and left out.
 MIN_READINGS = 20
+#: a reading this many times farther from the centre than the median is a glitch
+GLITCH_RATIO = 3.0
 DIRECTION_CELLS = 100  # near-equal-area cells (Fibonacci points) for the coverage measure
 
 
@@ -45,6 +47,8 @@ class IronFitReport:
     coverage: dict[str, float]
     spread: dict[str, float]
     missing: list[str]
+    #: per sensor, the frames (indices) whose reading lay far off its sphere and was left out
+    dropped: dict[str, list[int]] = field(default_factory=dict)
 
     @property
     def min_coverage(self) -> float:
@@ -141,6 +145,21 @@ def _refine_ellipsoid(b: FloatArray, offset: FloatArray,
     return h, m
 
 
+def _glitches(b: FloatArray) -> NDArray[np.bool_]:
+    """Readings (M, 3) µT far off the sensor's sphere: more than GLITCH_RATIO times the median
+    distance from the median reading, or exactly zero on all three axes. A figure-eight's
+    readings stay within a few tens of per cent of one radius even with strong soft iron and
+    poor coverage; a glitch (a bus error reading 65535 counts, an empty register) does not."""
+    if b.shape[0] < MIN_READINGS:
+        return np.zeros(b.shape[0], dtype=bool)
+    distance = np.linalg.norm(b - np.median(b, axis=0), axis=1)
+    radius = float(np.median(distance))
+    if radius <= 0:
+        return np.zeros(b.shape[0], dtype=bool)
+    out: NDArray[np.bool_] = (distance > GLITCH_RATIO * radius) | np.all(b == 0.0, axis=1)
+    return out
+
+
 _FITS = {"naive": _fit_naive, "freescale": _fit_freescale, "ellipsoid": _fit_ellipsoid}
 
 
@@ -156,8 +175,17 @@ def fit_iron(raw: FloatArray, usable: NDArray[np.bool_], sensor_ids: list[str],
     """
     if method not in _FITS:
         raise InputError(source, f"unknown iron method '{method}' ({', '.join(IRON_METHODS)})")
+    if not 0.0 <= min_coverage <= 1.0:
+        raise InputError("--min-coverage", f"a share of the orientations from 0 to 1, not "
+                         f"{min_coverage:g}")
     offsets, matrices, radii, spreads, covers = [], [], [], {}, {}
-    complete = [raw[:, n][np.all(usable[:, n], axis=1)] for n in range(len(sensor_ids))]
+    complete, dropped = [], {}
+    for n, sid in enumerate(sensor_ids):
+        rows = np.flatnonzero(np.all(usable[:, n], axis=1))
+        far = _glitches(raw[rows, n])
+        if far.any():
+            dropped[sid] = rows[far].tolist()
+        complete.append(raw[rows[~far], n])
     missing = [sid for sid, b in zip(sensor_ids, complete, strict=True)
                if b.shape[0] < MIN_READINGS]
     if len(missing) == len(sensor_ids):
@@ -188,7 +216,7 @@ def fit_iron(raw: FloatArray, usable: NDArray[np.bool_], sensor_ids: list[str],
         sensors[sid] = SensorIron(offsets[n], matrix)
         magnitude = np.linalg.norm((complete[n] - offsets[n]) @ matrix.T, axis=1)
         spreads[sid] = float(np.std(magnitude) / np.mean(magnitude))
-    report = IronFitReport(covers, spreads, missing)
+    report = IronFitReport(covers, spreads, missing, dropped)
     extra: dict[str, object] = {"coverage": {k: round(v, 4) for k, v in covers.items()},
                                 "spread": {k: round(v, 6) for k, v in spreads.items()}}
     if missing:

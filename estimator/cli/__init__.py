@@ -7,8 +7,12 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from collections.abc import Sequence
 
+import numpy as np
+
+from estimator import __version__
 from estimator.cli import calibrate as calibrate_cmd
 from estimator.cli import estimate as estimate_cmd
 from estimator.cli import simulate as simulate_cmd
@@ -20,6 +24,7 @@ EXIT_BAD_INPUT = 2
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="maghand", description="MagHand: finger joint angles from fingertip magnets.")
+    parser.add_argument("--version", action="version", version=f"maghand {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     simulate_cmd.add_parser(sub)
     calibrate_cmd.add_parser(sub)
@@ -32,7 +37,10 @@ def main(argv: Sequence[str] | None = None, parser: argparse.ArgumentParser | No
     parser = parser or build_parser()
     args = parser.parse_args(argv)
     try:
-        code: int = args.run(args)
+        # what the user reads is the summary and the warnings written for them, not numpy's
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            code: int = args.run(args)
     except InputError as exc:
         print(f"maghand: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

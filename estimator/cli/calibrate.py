@@ -12,7 +12,7 @@ from estimator.calibration.fit import FIT_METHODS, calibrate_fit
 from estimator.calibration.gesture import save_fit
 from estimator.calibration.iron import load_iron, save_iron
 from estimator.calibration.iron_fit import IRON_METHODS, MIN_COVERAGE, fit_iron
-from estimator.cli.common import output_path
+from estimator.cli.outputs import Outputs
 from estimator.errors import InputError
 from estimator.io import read_recording
 from estimator.pipeline import usable_readings
@@ -52,18 +52,28 @@ def add_parser(sub: Any) -> None:
 
 
 def run_fit(args: argparse.Namespace) -> int:
-    rig = load_rig(args.rig)
-    out = output_path(args.output, "fit calibration")
-    rec = read_recording(args.recording, rig)
-    iron = load_iron(args.iron, rig.sensor_ids) if args.iron else None
-    if args.glide and args.method != "selfcal":
-        raise InputError("--glide", "the tendon glide is used by the selfcal method only")
-    glide = read_recording(args.glide, rig) if args.glide else None
-    if not args.quiet:
-        what = "the gesture and the glide" if glide else "the gesture"
-        print(f"fitting {what} (bundle adjustment over their frames) ...", file=sys.stderr)
-    fit = calibrate_fit(rig, rec, iron, method=args.method, glide=glide)
-    save_fit(out, fit)
+    with Outputs({"RECORDING": args.recording, "--rig": args.rig, "--iron": args.iron,
+                  "--glide": args.glide}) as outputs:
+        out = outputs.add(args.output, "fit calibration", "--output")
+        rig = load_rig(args.rig)
+        rec = read_recording(args.recording, rig)
+        iron = load_iron(args.iron, rig.sensor_ids) if args.iron else None
+        if args.glide and args.method != "selfcal":
+            raise InputError("--glide", "the tendon glide is used by the selfcal method only")
+        glide = read_recording(args.glide, rig) if args.glide else None
+        if not args.quiet:
+            what = "the gesture and the glide" if glide else "the gesture"
+            print(f"fitting {what} (bundle adjustment over their frames) ...", file=sys.stderr)
+        try:
+            fit = calibrate_fit(rig, rec, iron, method=args.method, glide=glide)
+        except InputError as exc:
+            if iron is not None:
+                raise
+            # uncalibrated hard iron (tens of µT per sensor) looks like a wrong hand or motion
+            raise InputError(exc.source, f"{exc.problem} (no --iron was given: the raw "
+                             "readings still carry each sensor's hard and soft iron; make "
+                             "one with `maghand calibrate iron`)") from None
+        save_fit(out, fit)
     if not args.quiet:
         bends = str(len(fit.extra["segments"]["bends"]))
         quality = (f"residual {fit.extra['residual_uT']:.2f} µT" if "residual_uT" in fit.extra
@@ -80,13 +90,19 @@ def run_fit(args: argparse.Namespace) -> int:
 
 
 def run_iron(args: argparse.Namespace) -> int:
-    rig = load_rig(args.rig) if args.rig else None
-    out = output_path(args.output, "iron calibration")
-    rec = read_recording(args.recording, rig)
-    usable = usable_readings(rig, rec, rec.sensor_ids) if rig else np.isfinite(rec.raw)
-    cal, report = fit_iron(rec.raw, usable, rec.sensor_ids, args.method, rec.source,
-                           args.min_coverage)
-    save_iron(out, cal)
+    with Outputs({"RECORDING": args.recording, "--rig": args.rig}) as outputs:
+        target = outputs.add(args.output, "iron calibration", "--output")
+        rig = load_rig(args.rig) if args.rig else None
+        rec = read_recording(args.recording, rig)
+        usable = usable_readings(rig, rec, rec.sensor_ids) if rig else np.isfinite(rec.raw)
+        cal, report = fit_iron(rec.raw, usable, rec.sensor_ids, args.method, rec.source,
+                               args.min_coverage)
+        save_iron(target, cal)
+    out = args.output
+    for sid, frames in report.dropped.items():
+        rows = ", ".join(str(f + 1) for f in frames[:5]) + (" ..." if len(frames) > 5 else "")
+        print(f"warning: sensor '{sid}': left out {len(frames)} reading(s) far off its sphere "
+              f"(a glitch?) at data row(s) {rows} of {args.recording}", file=sys.stderr)
     for sid in report.missing:
         print(f"warning: sensor '{sid}' gave no readings; it is left out of {out}",
               file=sys.stderr)

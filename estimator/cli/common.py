@@ -1,4 +1,4 @@
-"""Shared pieces of the subcommands: list options, output paths, progress bars."""
+"""Shared pieces of the subcommands: list options, progress bars."""
 
 from __future__ import annotations
 
@@ -6,11 +6,9 @@ import argparse
 import contextlib
 import os
 from collections.abc import Iterator
-from pathlib import Path
 
 from tqdm import tqdm
 
-from estimator.errors import InputError
 from estimator.solver.sequence import Progress
 
 #: Recordings longer than this many frames show a progress bar on stderr.
@@ -23,17 +21,6 @@ def name_list(text: str) -> list[str]:
     if not names:
         raise argparse.ArgumentTypeError("expected a comma-separated list of names")
     return names
-
-
-def output_path(path: str, what: str) -> Path:
-    """An output file whose folder exists; named in the error when it does not."""
-    out = Path(path)
-    parent = out.parent if str(out.parent) else Path(".")
-    if not parent.is_dir():
-        raise InputError(str(out), f"cannot write the {what}: folder '{parent}' does not exist")
-    if out.is_dir():
-        raise InputError(str(out), f"cannot write the {what}: it is a folder")
-    return out
 
 
 @contextlib.contextmanager

@@ -11,9 +11,10 @@ import numpy as np
 
 from estimator.calibration.gesture import load_fit
 from estimator.calibration.iron import load_iron
-from estimator.cli.common import name_list, output_path, progress_bar
+from estimator.cli.common import name_list, progress_bar
+from estimator.cli.outputs import Outputs
 from estimator.io import read_recording, write_poses
-from estimator.model import FIELD_MODELS
+from estimator.model import FIELD_MODELS, geometry
 from estimator.pipeline import estimate_recording
 from estimator.rig import load_rig
 from estimator.solver import EstimateOptions
@@ -59,21 +60,25 @@ def add_parser(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    rig = load_rig(args.rig)
-    out = output_path(args.output, "poses")
-    rec = read_recording(args.recording, rig)
-    iron = load_iron(args.iron, args.sensors or rig.sensor_ids) if args.iron else None
-    fit = load_fit(args.fit, args.sensors or rig.sensor_ids, list(rig.magnets_on)) if args.fit else None
-    options = EstimateOptions(model=args.model, method=args.method, prior=args.prior,
-                              noise_ut=args.noise_ut, accel_psd=args.accel_psd,
-                              abd_prior_deg=args.abd_prior_deg or None
-                              ).validate("command line")
-    start = time.perf_counter()
-    with progress_bar(rec.n_frames, "estimating", args.quiet) as update:
-        result = estimate_recording(rig, rec, options, args.fingers, args.sensors, iron, fit,
-                                    update, args.background, not args.no_refine)
-    elapsed = time.perf_counter() - start
-    write_poses(out, result.poses())
+    with Outputs({"RECORDING": args.recording, "--rig": args.rig, "--iron": args.iron,
+                  "--fit": args.fit}) as outputs:
+        out = outputs.add(args.output, "poses", "--output")
+        rig = load_rig(args.rig)
+        geometry(rig, args.fingers, args.sensors)  # the names, before the files that use them
+        rec = read_recording(args.recording, rig)
+        sensors = args.sensors or rig.sensor_ids
+        iron = load_iron(args.iron, sensors) if args.iron else None
+        fit = load_fit(args.fit, sensors, list(rig.magnets_on)) if args.fit else None
+        options = EstimateOptions(model=args.model, method=args.method, prior=args.prior,
+                                  noise_ut=args.noise_ut, accel_psd=args.accel_psd,
+                                  abd_prior_deg=args.abd_prior_deg or None
+                                  ).validate("command line")
+        start = time.perf_counter()
+        with progress_bar(rec.n_frames, "estimating", args.quiet) as update:
+            result = estimate_recording(rig, rec, options, args.fingers, args.sensors, iron,
+                                        fit, update, args.background, not args.no_refine)
+        elapsed = time.perf_counter() - start
+        write_poses(out, result.poses())
     if not args.quiet:
         done = int(np.sum(~np.isnan(result.states[:, 0, 0])))
         residual = float(np.nanmean(result.residual_ut)) if done else float("nan")
@@ -84,4 +89,23 @@ def run(args: argparse.Namespace) -> int:
         print(f"background field: {result.background} ({result.message})", file=sys.stderr)
         if result.refined:
             print(result.refined, file=sys.stderr)
+    if result.misfit_culprit:  # a wrong answer at exit 0 is worse than none: say so
+        share = 100.0 * float(np.mean(result.misfit)) if result.misfit is not None else 0.0
+        residual = float(np.nanmean(result.residual_ut))
+        suspects = _suspects(args, result.misfit_culprit)
+        print(f"warning: the model does not fit {share:.0f} % of the frames (mean residual "
+              f"{residual:.3g} µT, far above the noise); the poses there are not to be trusted. "
+              f"Likely culprit: {suspects}", file=sys.stderr)
     return 0
+
+
+def _suspects(args: argparse.Namespace, culprit: str) -> str:
+    """The files to check, most likely first, for estimator.misfit's culprit."""
+    if culprit == "offsets":  # off already with the fingers open
+        named = [f"the iron calibration {args.iron} (from another glove or day?)" if args.iron
+                 else "no --iron was given (the raw readings carry the hard iron)",
+                 f"the fit {args.fit} (its background)" if args.fit else ""]
+    else:  # off where the magnets come close
+        named = [f"the fit {args.fit}" if args.fit else "", f"the rig {args.rig} (hand "
+                 "dimensions, magnet)"]
+    return "; ".join(n for n in named if n)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import TextIO
 
@@ -15,21 +16,31 @@ from estimator.errors import InputError
 FloatArray = NDArray[np.float64]
 
 
-def read_table(path: str | Path, required: list[str]) -> tuple[list[str], FloatArray]:
+def read_table(path: str | Path, required: list[str],
+               max_abs: Callable[[str], float] | None = None,
+               why: str = "") -> tuple[list[str], FloatArray]:
     """Header and values (rows × columns, NaN for empty cells) of a numeric CSV file.
 
-    Every column named in `required` must be present; cells must be numbers or empty.
+    Every column named in `required` must be present; cells must be numbers or empty, and no
+    larger in magnitude than max_abs(column name) when given (`why` says why, in the message).
+    A UTF-8 byte-order mark (Excel's "CSV UTF-8") is accepted.
     """
     source = str(path)
     try:
-        with open(path, newline="", encoding="utf-8") as handle:
+        with open(path, newline="", encoding="utf-8-sig") as handle:
             rows = list(csv.reader(handle))
     except OSError as exc:
         raise InputError(source, f"cannot read file ({exc.strerror})") from None
-    except (UnicodeDecodeError, csv.Error) as exc:
+    except UnicodeDecodeError as exc:
+        raise InputError(source, f"not a UTF-8 text file (byte {exc.start}): a CSV file is "
+                         "text") from None
+    except csv.Error as exc:
         raise InputError(source, f"not a readable CSV text file ({exc})") from None
     if not rows or not any(cell.strip() for cell in rows[0]):
         raise InputError(source, "empty file: expected a header row")
+    if len(rows[0]) == 1 and ";" in rows[0][0]:
+        raise InputError(source, "line 1: one column, with ';' in it: the columns are "
+                         "separated by ',' (save as comma-separated CSV, not with ';')")
     header = [cell.strip() for cell in rows[0]]
     seen: set[str] = set()
     for name in header:
@@ -41,6 +52,7 @@ def read_table(path: str | Path, required: list[str]) -> tuple[list[str], FloatA
         more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
         raise InputError(source, f"line 1: missing column '{missing[0]}'{more}")
     width = len(header)
+    limits = [math.inf if max_abs is None else max_abs(name) for name in header]
     values = np.full((len(rows) - 1, width), np.nan)
     count = 0
     for number, row in enumerate(rows[1:], start=2):
@@ -61,6 +73,9 @@ def read_table(path: str | Path, required: list[str]) -> tuple[list[str], FloatA
             if not math.isfinite(value):
                 raise InputError(source, f"line {number}, column '{header[col]}': "
                                  f"{text!r} is not a finite number")
+            if limits[col] < abs(value):
+                raise InputError(source, f"line {number}, column '{header[col]}': {text} is "
+                                 f"beyond ±{limits[col]:g}{why}")
             out[col] = value
         count += 1
     if count == 0:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -14,6 +15,10 @@ from estimator.rig import Rig
 
 FloatArray = NDArray[np.float64]
 AXES = ("x", "y", "z")
+#: µT: no magnetometer reads 0.1 T (the strongest on the market end at ±50 mT); a larger value
+#: is a unit mistake or a corrupt file, and readers reject it rather than let it poison a fit
+MAX_READING_UT = 100_000.0
+LIMIT_WHY = " (readings in µT: no magnetometer reads beyond 100 mT)"
 QUATERNION = ("qw", "qx", "qy", "qz")
 
 
@@ -46,15 +51,23 @@ def sensors_in_header(source: str, header: list[str]) -> list[str]:
     return ids
 
 
+def _limit(column: str) -> float:
+    """The largest magnitude a column can hold: readings MAX_READING_UT, quaternion
+    components a little over 1, anything else unbounded."""
+    if column.endswith(("_x", "_y", "_z")):
+        return MAX_READING_UT
+    return 1.5 if column in QUATERNION else math.inf
+
+
 def read_recording(path: str | Path, rig: Rig | None = None) -> Recording:
     """Read a recording for the rig's sensors (columns matched by name); without a rig, for
     every sensor whose three columns are in the header."""
     source = str(path)
     if rig is not None:
         ids = rig.sensor_ids
-        header, values = read_table(path, ["t", *sensor_columns(ids)])
+        header, values = read_table(path, ["t", *sensor_columns(ids)], _limit, LIMIT_WHY)
     else:
-        header, values = read_table(path, ["t"])
+        header, values = read_table(path, ["t"], _limit, LIMIT_WHY)
         ids = sensors_in_header(source, header)
     col = {name: i for i, name in enumerate(header)}
     t = values[:, col["t"]]

@@ -28,6 +28,14 @@ FloatArray = NDArray[np.float64]
 Orientation = Literal["still", "turning", "figure8"]
 
 
+#: upper bounds of the options that have one: beyond them the glove is no longer a hand on a
+#: bracket (a caliper 20 mm off, a magnet beside the finger) or no longer a magnetometer
+LIMITS = {"noise_ut": 1000.0, "quantisation_ut": 1000.0, "hard_iron_ut": 10000.0,
+          "earth_field_ut": 1000.0, "turning_deg": 180.0, "caliper_error_mm": 20.0,
+          "sensor_error_mm": 20.0, "magnet_offset_mm": 10.0, "dip_ratio_error": 0.5,
+          "magnet_tilt_deg": 45.0, "sensor_rotation_deg": 45.0}
+
+
 @dataclass(frozen=True)
 class SimulationOptions:
     """What a real glove adds to the ideal physics (µT, mm, degrees).
@@ -65,20 +73,33 @@ class SimulationOptions:
     model: Literal["cylinder", "dipole"] = "cylinder"
     seed: int = 0
 
-    def validate(self) -> SimulationOptions:
+    def validate(self, source: str = "options") -> SimulationOptions:
+        """self, or InputError naming `source` and the option that is out of range (as the
+        command line spells it when source is "command line")."""
+        cli = source == "command line"
+
+        def label(name: str) -> str:
+            return f"--{name.replace('_', '-')}" if cli else name
         for name in ("noise_ut", "quantisation_ut", "hard_iron_ut", "soft_iron",
                      "earth_field_ut", "turning_deg", "caliper_error_mm", "sensor_error_mm",
                      "magnet_offset_mm", "dropout", "dip_ratio_error", "magnet_tilt_deg",
                      "sensor_rotation_deg"):
             value = getattr(self, name)
             if not np.isfinite(value) or value < 0:
-                raise InputError("options", f"{name} must be a number ≥ 0, not {value}")
+                raise InputError(source, f"{label(name)} must be a number ≥ 0, not {value}")
+        for name, most in LIMITS.items():
+            if getattr(self, name) > most:
+                raise InputError(source, f"{label(name)} must be at most {most:g}, not "
+                                 f"{getattr(self, name):g}")
         if not 0 < self.remanence_scale < 10:
-            raise InputError("options", "remanence_scale must be a positive factor")
+            raise InputError(source, f"{label('remanence_scale')} must be a positive factor below 10")
         if self.soft_iron >= 0.5 or self.dropout >= 1:
-            raise InputError("options", "soft_iron must be < 0.5 and dropout < 1")
+            raise InputError(source, f"{label('soft_iron')} must be < 0.5 and {label('dropout')} < 1")
         if self.orientation not in ("still", "turning", "figure8"):
-            raise InputError("options", f"unknown orientation '{self.orientation}'")
+            raise InputError(source, f"unknown orientation '{self.orientation}'")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) \
+                or not 0 <= self.seed < 2 ** 63:
+            raise InputError(source, f"{label('seed')} must be a whole number ≥ 0, not {self.seed}")
         return self
 
 

@@ -26,7 +26,9 @@ class EstimateResult:
     """t (F,) s; states (F, K, 3) rad, NaN where failed; status (F,); residual_ut (F,) RMS
     residual per used reading (µT); reseeded (F,) frames solved from fresh starts; background:
     how the uniform background field was handled, and message: why (estimator.uniform);
-    refined: what the rig refinement on this recording did, empty when it did not run."""
+    refined: what the rig refinement on this recording did, empty when it did not run;
+    misfit (F,): frames whose residual says the model does not fit them (estimator.misfit),
+    and misfit_culprit: 'offsets' or 'model' when they are many enough to warn, else ''."""
 
     t: FloatArray
     fingers: list[str]
@@ -37,6 +39,8 @@ class EstimateResult:
     background: str = ""
     message: str = ""
     refined: str = ""
+    misfit: NDArray[np.bool_] | None = None
+    misfit_culprit: str = ""
 
     @property
     def n_frames(self) -> int:

@@ -41,7 +41,7 @@ def test_rig_round_trip(example_rig: Rig) -> None:
     ('{"fingers": {"index": {"mcp_mm": [1,2], "bones_mm": [1,2,3]}}, "sensors": [{"id": "a", '
      '"position_mm": [0,0,0]}]}', "fingers.index.mcp_mm' must be a list of three numbers"),
     ('{"fingers": {"index": {"mcp_mm": [1,2,3], "bones_mm": [1,-2,3]}}, "sensors": [{"id": "a", '
-     '"position_mm": [0,0,0]}]}', "positive lengths"),
+     '"position_mm": [0,0,0]}]}', "lengths between 0 and 120 mm"),
     ('{"fingers": {"thumb": {"mcp_mm": [1,2,3], "bones_mm": [1,2,3]}}, "sensors": []}',
      "unknown finger 'thumb'"),
     ('{"fingers": {"index": {"mcp_mm": [1,2,3], "bones_mm": [1,2,3], "magnet_offset_mm": '
@@ -57,7 +57,7 @@ def test_rig_round_trip(example_rig: Rig) -> None:
     ('{"fingers": {}, "sensors": [{"id": "a", "position_mm": [0,0,0], "range_uT": -4}]}',
      "range_uT' must be positive"),
     ('{"fingers": {}, "sensors": [{"id": "a", "position_mm": [0,0,0]}], "magnet": '
-     '{"remanence_T": 0}}', "remanence_T' must be positive"),
+     '{"remanence_T": 0}}', "remanence_T' must be between 0 and 2 T"),
 ])
 def test_rig_reader_rejects(tmp_path: Path, text: str, message: str) -> None:
     path = _write(tmp_path, "rig.json", text)
@@ -115,5 +115,80 @@ def test_iron_reader(tmp_path: Path) -> None:
     with pytest.raises(InputError, match=r"sensors\.s0\.offset_uT' must be three numbers"):
         load_iron(_write(tmp_path, "j.json", json.dumps(bad)))
     singular = dict(good, sensors={"s0": {"offset_uT": [1, 2, 3], "soft_iron_inv": [[0] * 3] * 3}})
-    with pytest.raises(InputError, match="singular"):
+    with pytest.raises(InputError, match="stretches the readings by 0–0"):
         load_iron(_write(tmp_path, "k.json", json.dumps(singular)))
+
+
+def _rig_text(example_rig: Rig, **changes: object) -> str:
+    data = {**example_rig.to_dict(), **changes}
+    return json.dumps({k: v for k, v in data.items() if v is not None})
+
+
+@pytest.mark.parametrize(("changes", "message"), [
+    ({"magnets_on": None}, "missing key 'magnets_on'"),  # never a silent guess
+    ({"magnet": None}, "missing key 'magnet'"),
+    ({"magnets_on": []}, "must name at least one finger"),
+    ({"magnet": {"length_mm": 15, "diameter_mm": 5, "remanence_T": 1000, "polarity": 1}},
+     "remanence_T' must be between 0 and 2 T (NdFeB reaches about 1.45 T), not 1000"),
+    ({"fingers": {"index": {"mcp_mm": [25, 27, -15], "bones_mm": [1e6, 26, 18]}}},
+     "fingers.index.bones_mm' must hold lengths between 0 and 120 mm"),
+    ({"fingers": {"index": {"mcp_mm": [25e3, 27, -15], "bones_mm": [46, 26, 18]}}},
+     "fingers.index.mcp_mm' must be within ±300 mm"),
+])
+def test_rig_reader_rejects_what_no_hand_has(tmp_path: Path, example_rig: Rig,
+                                             changes: dict[str, object], message: str) -> None:
+    if "fingers" in changes:
+        changes["magnets_on"] = ["index"]
+    path = _write(tmp_path, "rig.json", _rig_text(example_rig, **changes))
+    with pytest.raises(InputError) as info:
+        load_rig(path)
+    assert str(info.value) == f"{path}: {message}" or message in str(info.value)
+    assert str(info.value).startswith(str(path))
+
+
+def test_json_readers_name_binary_and_nested_files(tmp_path: Path, example_rig: Rig) -> None:
+    binary = tmp_path / "rig.json"
+    binary.write_bytes(b"\x89PNG\r\n\x1a\n\x00\xff\xfe")
+    with pytest.raises(InputError, match=r"rig\.json: not a UTF-8 text file \(byte 0\)"):
+        load_rig(binary)
+    nested = _write(tmp_path, "iron.json", "[" * 100_000 + "]" * 100_000)
+    with pytest.raises(InputError, match="nested too deeply"):
+        load_iron(nested)
+    bom = tmp_path / "bom.json"  # an editor's byte-order mark is fine
+    bom.write_bytes(b"\xef\xbb\xbf" + _rig_text(example_rig).encode())
+    assert load_rig(bom) == example_rig
+
+
+def test_iron_reader_rejects_impossible_offsets(tmp_path: Path) -> None:
+    far = {"sensors": {"s0": {"offset_uT": [1e9, 0, 0]}}}
+    with pytest.raises(InputError, match=r"s0\.offset_uT' must be within ±100000 µT"):
+        load_iron(_write(tmp_path, "i.json", json.dumps(far)))
+
+
+def test_recording_reader_takes_excel_csv_and_names_semicolons(tmp_path: Path,
+                                                               example_rig: Rig) -> None:
+    header = "t," + ",".join(f"s{i}_{a}" for i in range(4) for a in "xyz")
+    row = ",".join(["0.0"] + ["1.5"] * 12)
+    excel = tmp_path / "excel.csv"  # Excel's "CSV UTF-8" starts with a byte-order mark
+    excel.write_bytes(b"\xef\xbb\xbf" + f"{header}\r\n{row}\r\n".encode())
+    assert read_recording(excel, example_rig).raw.shape == (1, 4, 3)
+    semi = _write(tmp_path, "semi.csv", f"{header.replace(',', ';')}\n{row.replace(',', ';')}\n")
+    with pytest.raises(InputError, match="separated by ','"):
+        read_recording(semi, example_rig)
+    binary = tmp_path / "bin.csv"
+    binary.write_bytes(bytes(range(256)))
+    with pytest.raises(InputError, match="not a UTF-8 text file"):
+        read_recording(binary, example_rig)
+
+
+def test_recording_reader_rejects_what_no_magnetometer_reads(tmp_path: Path,
+                                                             example_rig: Rig) -> None:
+    header = "t," + ",".join(f"s{i}_{a}" for i in range(4) for a in "xyz")
+    row = ",".join(["0.0"] + ["1.5"] * 12)
+    huge = ",".join(["0.02", "1e200"] + ["1.5"] * 11)
+    path = _write(tmp_path, "r.csv", f"{header}\n{row}\n{huge}\n")
+    with pytest.raises(InputError) as info:
+        read_recording(path, example_rig)
+    assert str(info.value).startswith(f"{path}: line 3, column 's0_x': 1e200 is beyond ±100000")
+    ok = _write(tmp_path, "ok.csv", f"{header}\n{row}\n{huge.replace('1e200', '-99999')}\n")
+    assert read_recording(ok, example_rig).raw[1, 0, 0] == -99999

@@ -94,9 +94,15 @@ def test_a_noisier_sensor_still_shows_the_rest_phase(example_rig: Rig, seed: int
 
 @pytest.mark.parametrize(("content", "expected"), [
     ("{", "not valid JSON"),
-    ('{"gain": 1.0, "background_H_uT": [1, 2], "sensors": {}}', "background_H_uT"),
-    ('{"gain": "x", "background_H_uT": [1, 2, 3], "sensors": {}}', "gain"),
-    ('{"gain": 1.0, "background_H_uT": [1, 2, 3], "sensors": {}}', "no background for sensor"),
+    ('{"version": 1, "gain": 1.0, "background_H_uT": [1, 2], "sensors": {}}', "background_H_uT"),
+    ('{"version": 1, "gain": "x", "background_H_uT": [1, 2, 3], "sensors": {}}', "gain"),
+    ('{"version": 1, "gain": 1.0, "background_H_uT": [1, 2, 3], "sensors": {}}',
+     "no background for sensor"),
+    ('{"gain": 1.0, "background_H_uT": [1, 2, 3], "sensors": {}}', "missing key 'version'"),
+    ('{"version": 2, "gain": 1.0, "background_H_uT": [1, 2, 3], "sensors": {}}',
+     "key 'version' must be 1"),
+    ('{"version": 1, "gain": 1.0, "background_H_uT": [1e9, 2, 3], "sensors": {}}',
+     "background_H_uT' must be within"),
 ])
 def test_estimate_rejects_bad_fit_files(real1: Sample, tmp_path: Path, content: str,
                                         expected: str) -> None:
