@@ -154,13 +154,15 @@ def rig_from_dict(data: Any, source: str = "rig") -> Rig:
         if not isinstance(entry, dict):
             raise InputError(source, f"key '{key}' must be an object")
         mcp = _vector(entry.get("mcp_mm"), f"{key}.mcp_mm", source)
-        if max(abs(v) for v in mcp) > MAX_POSITION_MM:
-            raise InputError(source, f"key '{key}.mcp_mm' must be within ±{MAX_POSITION_MM:g} mm "
-                             "of the bracket")
+        for i, v in enumerate(mcp):
+            if abs(v) > MAX_POSITION_MM:
+                raise InputError(source, f"key '{key}.mcp_mm[{i}]' must be within "
+                                 f"±{MAX_POSITION_MM:g} mm of the bracket, not {v:g}")
         bones = _vector(entry.get("bones_mm"), f"{key}.bones_mm", source)
-        if min(bones) <= 0 or max(bones) > MAX_BONE_MM:
-            raise InputError(source, f"key '{key}.bones_mm' must hold lengths between 0 and "
-                             f"{MAX_BONE_MM:g} mm, not {list(bones)}")
+        for i, v in enumerate(bones):
+            if not 0 < v <= MAX_BONE_MM:
+                raise InputError(source, f"key '{key}.bones_mm[{i}]' must be a length between 0 "
+                                 f"and {MAX_BONE_MM:g} mm, not {v:g}")
         offset = (0.0, 0.0, 0.0)
         if "magnet_offset_mm" in entry:
             offset = _vector(entry["magnet_offset_mm"], f"{key}.magnet_offset_mm", source)

@@ -37,6 +37,10 @@ def test_bad_requests_get_clear_4xx_and_change_nothing(server: LiveServer) -> No
             ({**rig, "magnet": {**rig["magnet"], "remanence_T": 12}}, "magnet.remanence_T"),
             ({k: v for k, v in rig.items() if k != "sensors"}, "sensors"),
             ({**rig, "hand": "left"}, "hand"),
+            # the readers' own checks (issue 12), with the command line's message
+            ({k: v for k, v in rig.items() if k != "magnets_on"}, "missing key 'magnets_on'"),
+            ({**rig, "magnet": {**rig["magnet"], "remanence_T": 1000}},
+             "key 'magnet.remanence_T' must be between 0 and 2 T"),
         ]
         for bad, field in bad_rigs:
             r = c.put(f"/api/patients/{pid}/rig", json=bad)
