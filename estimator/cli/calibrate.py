@@ -12,6 +12,7 @@ from estimator.calibration.fit import FIT_METHODS, calibrate_fit
 from estimator.calibration.gesture import save_fit
 from estimator.calibration.iron import load_iron, save_iron
 from estimator.calibration.iron_fit import IRON_METHODS, MIN_COVERAGE, fit_iron
+from estimator.cli.common import read_with_progress
 from estimator.cli.outputs import Outputs
 from estimator.errors import InputError
 from estimator.io import read_recording
@@ -56,7 +57,7 @@ def run_fit(args: argparse.Namespace) -> int:
                   "--glide": args.glide}) as outputs:
         out = outputs.add(args.output, "fit calibration", "--output")
         rig = load_rig(args.rig)
-        rec = read_recording(args.recording, rig)
+        rec = read_with_progress(args.recording, rig, args.quiet)
         iron = load_iron(args.iron, rig.sensor_ids) if args.iron else None
         if args.glide and args.method != "selfcal":
             raise InputError("--glide", "the tendon glide is used by the selfcal method only")
@@ -93,7 +94,7 @@ def run_iron(args: argparse.Namespace) -> int:
     with Outputs({"RECORDING": args.recording, "--rig": args.rig}) as outputs:
         target = outputs.add(args.output, "iron calibration", "--output")
         rig = load_rig(args.rig) if args.rig else None
-        rec = read_recording(args.recording, rig)
+        rec = read_with_progress(args.recording, rig, args.quiet)
         usable = usable_readings(rig, rec, rec.sensor_ids) if rig else np.isfinite(rec.raw)
         cal, report = fit_iron(rec.raw, usable, rec.sensor_ids, args.method, rec.source,
                                args.min_coverage)

@@ -11,9 +11,9 @@ import numpy as np
 
 from estimator.calibration.gesture import load_fit
 from estimator.calibration.iron import load_iron
-from estimator.cli.common import name_list, progress_bar
+from estimator.cli.common import name_list, progress_bar, read_with_progress
 from estimator.cli.outputs import Outputs
-from estimator.io import read_recording, write_poses
+from estimator.io import write_poses
 from estimator.model import FIELD_MODELS, geometry
 from estimator.pipeline import estimate_recording
 from estimator.rig import load_rig
@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
         out = outputs.add(args.output, "poses", "--output")
         rig = load_rig(args.rig)
         geometry(rig, args.fingers, args.sensors)  # the names, before the files that use them
-        rec = read_recording(args.recording, rig)
+        rec = read_with_progress(args.recording, rig, args.quiet)
         sensors = args.sensors or rig.sensor_ids
         iron = load_iron(args.iron, sensors) if args.iron else None
         fit = load_fit(args.fit, sensors, list(rig.magnets_on)) if args.fit else None

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TextIO
 
@@ -18,17 +18,19 @@ FloatArray = NDArray[np.float64]
 
 def read_table(path: str | Path, required: list[str],
                max_abs: Callable[[str], float] | None = None,
-               why: str = "") -> tuple[list[str], FloatArray]:
+               why: str = "", progress: Callable[[int], None] | None = None
+               ) -> tuple[list[str], FloatArray]:
     """Header and values (rows × columns, NaN for empty cells) of a numeric CSV file.
 
     Every column named in `required` must be present; cells must be numbers or empty, and no
     larger in magnitude than max_abs(column name) when given (`why` says why, in the message).
-    A UTF-8 byte-order mark (Excel's "CSV UTF-8") is accepted.
+    A UTF-8 byte-order mark (Excel's "CSV UTF-8") is accepted. `progress` is told the
+    characters of every line read.
     """
     source = str(path)
     try:
         with open(path, newline="", encoding="utf-8-sig") as handle:
-            rows = list(csv.reader(handle))
+            rows = list(csv.reader(handle if progress is None else _told(handle, progress)))
     except OSError as exc:
         raise InputError(source, f"cannot read file ({exc.strerror})") from None
     except UnicodeDecodeError as exc:
@@ -81,6 +83,13 @@ def read_table(path: str | Path, required: list[str],
     if count == 0:
         raise InputError(source, "no data rows after the header")
     return header, values[:count]
+
+
+def _told(lines: TextIO, progress: Callable[[int], None]) -> Iterator[str]:
+    """The lines of a text file, telling `progress` the length of each."""
+    for line in lines:
+        progress(len(line))
+        yield line
 
 
 def check_time(source: str, t: FloatArray) -> None:

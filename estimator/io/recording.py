@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -59,15 +60,17 @@ def _limit(column: str) -> float:
     return 1.5 if column in QUATERNION else math.inf
 
 
-def read_recording(path: str | Path, rig: Rig | None = None) -> Recording:
+def read_recording(path: str | Path, rig: Rig | None = None,
+                   progress: Callable[[int], None] | None = None) -> Recording:
     """Read a recording for the rig's sensors (columns matched by name); without a rig, for
-    every sensor whose three columns are in the header."""
+    every sensor whose three columns are in the header. `progress`: see read_table."""
     source = str(path)
     if rig is not None:
         ids = rig.sensor_ids
-        header, values = read_table(path, ["t", *sensor_columns(ids)], _limit, LIMIT_WHY)
+        header, values = read_table(path, ["t", *sensor_columns(ids)], _limit, LIMIT_WHY,
+                                    progress)
     else:
-        header, values = read_table(path, ["t"], _limit, LIMIT_WHY)
+        header, values = read_table(path, ["t"], _limit, LIMIT_WHY, progress)
         ids = sensors_in_header(source, header)
     col = {name: i for i, name in enumerate(header)}
     t = values[:, col["t"]]

@@ -4,6 +4,7 @@ command leaves nothing new, impossible values are named, a model that does not f
 from __future__ import annotations
 
 import hashlib
+import re
 import signal
 import subprocess
 import time
@@ -63,7 +64,7 @@ def glove(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 def test_an_output_never_replaces_an_input(glove: dict[str, Path], tmp_path: Path) -> None:
     before = {name: digest(path) for name, path in glove.items()}
-    cases = [
+    cases: list[tuple[list[str | Path], str]] = [
         (["estimate", glove["test"], "--rig", glove["rig"], "-o", glove["test"]], "RECORDING"),
         (["estimate", glove["test"], "--rig", glove["rig"], "--iron", glove["figure8.iron"],
           "-o", glove["figure8.iron"]], "--iron"),
@@ -174,3 +175,19 @@ def test_a_model_that_does_not_fit_warns_and_names_the_iron(glove: dict[str, Pat
     assert len(warnings) == 1, wrong.stderr
     assert "does not fit" in warnings[0] and str(glove["other8.iron"]) in warnings[0]
     assert "RuntimeWarning" not in wrong.stderr
+
+
+def test_a_large_file_shows_progress_while_it_is_read(glove: dict[str, Path],
+                                                      tmp_path: Path) -> None:
+    rec = read_recording(glove["figure8"])
+    reps = 60  # about 6 MB: above the 5 MB from which reading shows a bar
+    rec.t = np.concatenate([rec.t + i * (rec.t[-1] + rec.t[1]) for i in range(reps)])
+    rec.raw = np.concatenate([rec.raw] * reps)
+    big = tmp_path / "big.csv"
+    write_recording(big, rec)
+    assert big.stat().st_size > 5_000_000
+    done = subprocess.run([*MAGHAND, "calibrate", "iron", str(big), "-o", str(tmp_path / "i.json")],
+                          capture_output=True, text=True, timeout=300,
+                          env={"PATH": "/usr/bin:/bin"})
+    assert done.returncode == 0, done.stderr
+    assert re.search(r"reading big\.csv: +[1-9][0-9]*%", done.stderr), done.stderr  # it moved
