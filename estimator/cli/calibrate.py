@@ -71,9 +71,9 @@ def run_fit(args: argparse.Namespace) -> int:
             if iron is not None:
                 raise
             # uncalibrated hard iron (tens of µT per sensor) looks like a wrong hand or motion
-            raise InputError(exc.source, f"{exc.problem} (no --iron was given: the raw "
-                             "readings still carry each sensor's hard and soft iron; make "
-                             "one with `maghand calibrate iron`)") from None
+            raise InputError(exc.source, "no --iron was given, and the raw readings still "
+                             "carry each sensor's hard and soft iron (make one with `maghand "
+                             f"calibrate iron`); the fit said: {exc.problem}") from None
         save_fit(out, fit)
     if not args.quiet:
         bends = str(len(fit.extra["segments"]["bends"]))

@@ -25,12 +25,15 @@ def digest(path: Path) -> str:
 
 
 def one_line_error(proc: subprocess.CompletedProcess[str], *parts: str) -> None:
-    """Exit 2 with one line on stderr naming every part, and no traceback."""
+    """Exit 2 with one error line on stderr, the last, naming every part, and no traceback
+    (a line saying what the command set out to do may come before it)."""
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("maghand: error: "), proc.stderr
+    errors = [line for line in lines if line.startswith("maghand: error: ")]
+    assert len(errors) == 1 and lines[-1] == errors[0], proc.stderr
+    assert "Traceback" not in proc.stderr and len(lines) <= 2, proc.stderr
     for part in parts:
-        assert part in lines[0], (part, lines[0])
+        assert part in errors[0], (part, errors[0])
 
 
 @pytest.fixture(scope="module")
@@ -191,3 +194,18 @@ def test_a_large_file_shows_progress_while_it_is_read(glove: dict[str, Path],
                           env={"PATH": "/usr/bin:/bin"})
     assert done.returncode == 0, done.stderr
     assert re.search(r"reading big\.csv: +[1-9][0-9]*%", done.stderr), done.stderr  # it moved
+
+
+def test_a_fit_without_iron_says_so_first(glove: dict[str, Path], tmp_path: Path) -> None:
+    """A gesture with 40 µT of hard iron, no --iron: the message leads with the missing iron,
+    not with the fingers."""
+    gesture = tmp_path / "gesture.csv"
+    done = run("simulate", "--rig", glove["rig"], "--motion", "gesture", "-o", gesture,
+               "--hard-iron-ut", "40", "--soft-iron", "0.03", "--earth-field-ut", "48",
+               "--noise-ut", "0.5", "--seed", "1")
+    assert done.returncode == 0, done.stderr
+    without = run("calibrate", "fit", gesture, "--rig", glove["rig"], "-o", tmp_path / "f.json")
+    one_line_error(without, f"{gesture}: no --iron was given", "calibrate iron")
+    with_iron = run("calibrate", "fit", gesture, "--rig", glove["rig"], "--iron",
+                    glove["figure8.iron"], "-o", tmp_path / "f.json")
+    assert with_iron.returncode == 0, with_iron.stderr
