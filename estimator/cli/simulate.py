@@ -19,6 +19,8 @@ from estimator.simulate.simulator import Orientation
 
 #: the longest recording simulated (frames): 5.5 h at 50 Hz, a few hundred MB per array
 MAX_FRAMES = 1_000_000
+MAX_RATE_HZ = 10_000.0
+LONGEST_DEFAULT_S = 71.0  # the longest motion's own duration (thesis)
 
 
 def add_parser(sub: Any) -> None:
@@ -61,7 +63,10 @@ def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.rate) and args.rate > 0
             and (args.duration is None or (math.isfinite(args.duration) and args.duration > 0))):
         raise InputError("command line", "--rate and --duration must be positive numbers")
-    frames = (args.duration or 0.0) * args.rate
+    if args.rate > MAX_RATE_HZ:
+        raise InputError("command line", f"--rate {args.rate:g} Hz: a magnetometer reads at "
+                         f"most {MAX_RATE_HZ:g} times a second")
+    frames = (args.duration or LONGEST_DEFAULT_S) * args.rate
     if frames > MAX_FRAMES:
         raise InputError("command line", f"--duration × --rate gives {frames:.3g} frames; at "
                          f"most {MAX_FRAMES:,} are simulated (5.5 h at 50 Hz)")

@@ -130,7 +130,8 @@ def test_simulate_names_what_it_cannot_make(tmp_path: Path) -> None:
     one_line_error(run("simulate", "-o", out, "--caliper-error-mm", "100"),
                    "--caliper-error-mm must be at most 20")
     one_line_error(run("simulate", "-o", out, "--duration", "1e9"), "frames")
-    one_line_error(run("simulate", "-o", out, "--rate", "1e12", "--duration", "10"), "frames")
+    one_line_error(run("simulate", "-o", out, "--rate", "1e12", "--duration", "10"), "--rate")
+    one_line_error(run("simulate", "-o", out, "--rate", "9000", "--duration", "200"), "frames")
     assert list(tmp_path.iterdir()) == []
 
 
