@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install serve demo test lint typecheck pytest bench clean
+.PHONY: install serve demo test lint typecheck pytest bench fuzz clean
 
 install: $(STAMP)
 
@@ -39,6 +39,18 @@ bench: install
 	$(BIN)/python bench/pipeline.py
 	$(BIN)/python bench/live.py
 	$(BIN)/python bench/server_load.py
+
+# Coverage-guided fuzzing of every reader and of the command line (issue 12), FUZZ_SECONDS
+# split over the targets; each finding's input goes to bench/fuzz-findings/. Without an
+# atheris wheel for this machine, bench/fuzz.py generates the inputs with Hypothesis instead.
+FUZZ_SECONDS ?= 60
+
+$(VENV)/.fuzz-installed: $(STAMP)
+	$(BIN)/python -m pip install --quiet 'atheris>=2.3' || echo "atheris cannot be installed here: fuzzing with Hypothesis"
+	touch $@
+
+fuzz: install $(VENV)/.fuzz-installed
+	$(BIN)/python bench/fuzz.py --seconds $(FUZZ_SECONDS)
 
 clean:
 	rm -rf $(VENV) build *.egg-info estimator/_core/*.c estimator/_core/*.so

@@ -239,12 +239,21 @@ def write_workspace(folder: Path, overrides: dict[str, bytes] | None = None) -> 
 # --- strategies: valid files damaged the ways real files get damaged ---------------------
 
 #: JSON text that stands where a value was: wrong types, extreme numbers, deep nesting.
+#: JSON values that break readers: wrong types, extreme numbers, odd strings (plain lists:
+#: bench/fuzz.py's structure-aware mutator draws from them too).
+JSON_TOKENS = ["NaN", "Infinity", "-Infinity", "1e999", "-1e999", "1e308", "-1e308", "0", "-0", "-1",
+               "-1e-9", "1e-320", "true", "false", "null", '""', '"x"', '"\\u0000"', '"é µT ☃"',
+               '"\\ud800"', "[]", "{}", "[1, 2]", "[1, 2, 3, 4]", '["1", "2", "3"]', "[[1, 2, 3]]",
+               "[true, false, true]", "[1e308, 1e308, 1e308]", "[NaN, 0, 0]", '{"a": 1}']
+#: Cells that break numeric tables.
+CELL_TOKENS = ["", " ", "nan", "NaN", "inf", "-inf", "Infinity", "1e999", "-1e999", "1e308",
+               "-1e308", "1e200", "-1e200", "1e-200", "1e-400", "-0", "0", "-1", "1_0", "0x1F",
+               "1,5", "1;5", '"', '"1"', '"1', "\x00", "é", "µT", "１", "١٢", "+", "-", ".",
+               "1.2.3", "1e", "\ufeff1", "\n", "\r", "1 2"]
+
+#: JSON text that stands where a value was: the tokens, huge integers, deep nesting, any value.
 RAW_JSON_VALUES = st.one_of(
-    st.sampled_from(["NaN", "Infinity", "-Infinity", "1e999", "-1e999", "1e308", "-1e308", "0",
-                     "-0", "-1", "-1e-9", "1e-320", "true", "false", "null", '""', '"x"',
-                     '"\\u0000"', '"é µT ☃"', '"\\ud800"', "[]", "{}", "[1, 2]", "[1, 2, 3, 4]",
-                     '["1", "2", "3"]', "[[1, 2, 3]]", "[true, false, true]",
-                     "[1e308, 1e308, 1e308]", "[NaN, 0, 0]", '{"a": 1}']),
+    st.sampled_from(JSON_TOKENS),
     st.integers(min_value=310, max_value=5000).map(lambda n: "9" * n),  # huge integer literal
     st.integers(min_value=2, max_value=3000).map(lambda d: "[" * d + "1" + "]" * d),
     st.integers(min_value=2, max_value=3000).map(lambda d: '{"a": ' * d + "1" + "}" * d),
@@ -260,10 +269,7 @@ KEYS = st.sampled_from(["hand", "fingers", "sensors", "magnet", "magnets_on", "i
 
 #: What a cell of a CSV file may hold instead of a number.
 CELLS = st.one_of(
-    st.sampled_from(["", " ", "nan", "NaN", "inf", "-inf", "Infinity", "1e999", "-1e999",
-                     "1e308", "-1e308", "1e200", "-1e200", "1e-200", "1e-400", "-0", "0", "-1",
-                     "1_0", "0x1F", "1,5", "1;5", '"', '"1"', '"1', "\x00", "é", "µT", "１",
-                     "١٢", "+", "-", ".", "1.2.3", "1e", "\ufeff1", "\n", "\r", "1 2"]),
+    st.sampled_from(CELL_TOKENS),
     st.floats().map(repr),
     st.integers().map(str),
     st.text(max_size=6),
@@ -300,17 +306,17 @@ def byte_damage(draw: st.DrawFn, data: bytes) -> bytes:
     return data
 
 
-def _slots(value: Any) -> list[tuple[Any, Any]]:
+def slots_of(value: Any) -> list[tuple[Any, Any]]:
     """Every (container, key or index) in a parsed JSON document."""
     out: list[tuple[Any, Any]] = []
     if isinstance(value, dict):
         for key, item in value.items():
             out.append((value, key))
-            out.extend(_slots(item))
+            out.extend(slots_of(item))
     elif isinstance(value, list):
         for i, item in enumerate(value):
             out.append((value, i))
-            out.extend(_slots(item))
+            out.extend(slots_of(item))
     return out
 
 
@@ -324,7 +330,7 @@ def mutated_json(draw: st.DrawFn, seed: dict[str, Any]) -> bytes:
     for i in range(draw(st.integers(min_value=1, max_value=3))):
         token = f"@@{i}@@"
         raw[json.dumps(token)] = draw(RAW_JSON_VALUES)
-        slots = _slots(doc)
+        slots = slots_of(doc)
         op = draw(st.sampled_from(["replace", "replace", "delete", "add", "root"]))
         if op == "root" or not slots:
             whole = raw[json.dumps(token)]
@@ -489,9 +495,11 @@ def check_reader(name: str, path: Path, limit_s: float = READ_LIMIT_S) -> Violat
             result = READERS[name](path)
     except InputError as exc:
         message = str(exc)
-        if not message.startswith(f"{path}: ") or "\n" in message:
-            return Violation(name, "message", f"does not start with the path or spans lines: "
-                             f"{message[:300]!r}", message.split(": ")[1][:40] if ": " in message else "")
+        if not message.startswith(f"{path}: "):
+            return Violation(name, "message", f"does not start with the path: {message[:300]!r}",
+                             "no path")
+        if "\n" in message or "\r" in message:
+            return Violation(name, "message", f"spans lines: {message[:300]!r}", "line break")
     except Hang as exc:
         return Violation(name, "hang", str(exc))
     except (KeyboardInterrupt, SystemExit):
@@ -593,7 +601,7 @@ def check_cli(argv: list[str], folder: Path, outputs: Outputs | None = None,
     if changed:
         return Violation(target, "changed input", f"{', '.join(changed)} changed (exit {code}); "
                          f"argv {argv}", _role(changed[0], argv))
-    lines = stderr.getvalue().strip().splitlines()
+    lines = stderr.getvalue().strip().split("\n")  # line breaks a terminal shows
     if code == 0:
         if argparse_exit or outputs is None:
             return None

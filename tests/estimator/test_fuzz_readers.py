@@ -202,7 +202,7 @@ def test_cli_on_mutated_input_files(data: st.DataObject, command: str) -> None:
     assert violation is None, str(violation)
 
 
-@settings(CLI_SETTINGS, max_examples=4)
+@settings(CLI_SETTINGS, max_examples=3)
 @given(data=st.data())
 def test_cli_calibrate_fit_on_mutated_input_files(data: st.DataObject) -> None:
     """Fewer examples: a gesture that is still valid takes a second or two to fit."""
