@@ -154,7 +154,8 @@ def make_target(name: str) -> Target:
 
 
 def check_argv(folder: Path, data: bytes) -> Violation | None:
-    """Any argument list, '@' tokens standing for files in a fresh workspace."""
+    """Any argument list, '@' tokens standing for files in a fresh workspace; the command runs
+    there, and no path the fuzzer writes leaves it."""
     from tests import fuzzing
 
     files = fuzzing.write_workspace(folder)
@@ -162,7 +163,9 @@ def check_argv(folder: Path, data: bytes) -> Violation | None:
     places.update({"@out": str(folder / "out.csv"), "@out2": str(folder / "out2.json"),
                    "@missing": str(folder / "nowhere" / "out.csv")})
     tokens = data.decode("utf-8", "replace").split("\n")
-    argv = [places.get(token, token.replace("\x00", "")) for token in tokens][:40]
+    # no '/' of the fuzzer's own: every path it makes is relative to the workspace (the cwd)
+    argv = [places.get(token, token.replace("\x00", "").replace("/", "_")) for token in tokens]
+    argv = argv[:40]
     return fuzzing.check_cli(argv, folder, None, ARGV_TARGET)
 
 
@@ -263,8 +266,10 @@ class Worker:
     """Runs one target's inputs, counts them, and writes each distinct finding's first input
     and the stats (a JSON file the driver reads; libFuzzer ends without atexit)."""
 
-    def __init__(self, target: Target, findings: Path, stats: Path, deadline: float) -> None:
+    def __init__(self, target: Target, findings: Path, stats: Path, deadline: float,
+                 corpus: Path) -> None:
         self.target = target
+        self.corpus = corpus
         self.findings = findings
         self.stats = stats
         self.deadline = deadline
@@ -322,6 +327,7 @@ class Worker:
     def finish(self) -> None:
         self.write_stats()
         shutil.rmtree(self.scratch, ignore_errors=True)
+        shutil.rmtree(self.corpus, ignore_errors=True)
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(0)
@@ -348,7 +354,7 @@ def run_worker(name: str, engine: str, findings: Path, stats: Path, deadline: fl
     corpus = Path(tempfile.mkdtemp(prefix=f"maghand-corpus-{name}-"))
     for i, seed in enumerate(target.seeds()):
         (corpus / f"seed-{i}").write_bytes(seed)
-    worker = Worker(target, findings, stats, deadline)
+    worker = Worker(target, findings, stats, deadline, corpus)
     worker.write_stats()
     cap_memory(MEMORY_BYTES)
     remaining = max(1, int(deadline - time.time()) + 5)

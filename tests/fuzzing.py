@@ -580,12 +580,13 @@ def check_cli(argv: list[str], folder: Path, outputs: Outputs | None = None,
     """Run `maghand argv` in-process with every file it may touch inside `folder` and check
     the invariant. `outputs` (placeholder → (path, kind)) are checked for completeness after
     exit 0; without it only the rest of the invariant is checked. Files in `folder` before the
-    run are inputs: none may change, and after a failure no new file may remain."""
+    run are inputs: none may change, and after a failure no new file may remain. The command
+    runs in `folder`, so that relative paths land there too."""
     before = _snapshot(folder)
     stderr = io.StringIO()
     argparse_exit = False
     try:
-        with (time_limit(limit_s), environment(MAGHAND_NO_PROGRESS="1"),
+        with (time_limit(limit_s), environment(MAGHAND_NO_PROGRESS="1"), contextlib.chdir(folder),
               contextlib.redirect_stderr(stderr), contextlib.redirect_stdout(io.StringIO())):
             code: object = cli_main(argv)
     except SystemExit as exc:  # argparse: usage and a message
