@@ -649,8 +649,8 @@ def _names_file_or_option(line: str, argv: list[str], folder: Path) -> bool:
     for token in argv:
         if token.startswith("--") and (token in text or token[2:].replace("-", "_") in text):
             return True
-        if not token.startswith("-") and os.sep in token and token in text:
-            return True
+        if token and not token.startswith("-") and text.startswith(f"{token}: "):
+            return True  # a file named as given, relative or not
     return False
 
 

@@ -205,13 +205,14 @@ def test_cli_on_mutated_input_files(data: st.DataObject, command: str) -> None:
 @settings(CLI_SETTINGS, max_examples=3)
 @given(data=st.data())
 def test_cli_calibrate_fit_on_mutated_input_files(data: st.DataObject) -> None:
-    """Fewer examples: a gesture that is still valid takes a second or two to fit."""
+    """Fewer examples, and the thesis method: a gesture that is still valid takes a second or
+    two to self-calibrate (bench/fuzz.py fuzzes that one)."""
     slot = data.draw(st.sampled_from(["rig", "gesture"]), label="slot")
     if slot == "rig":
         content = data.draw(mutated_json(fuzzing.seed_rig()), label="content")
     else:
         content = data.draw(byte_damage(fuzzing.seed_files()["gesture"]), label="content")
-    violation = _run("calibrate_fit", {slot: content})
+    violation = _run("calibrate_fit", {slot: content}, extra=["--method", "thesis"])
     assert violation is None, str(violation)
 
 
