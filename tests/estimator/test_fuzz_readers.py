@@ -73,6 +73,7 @@ def test_seeds_are_read(name: str, scratch: Path) -> None:
 @given(data=mutated_csv(fuzzing.seed_table()))
 @example(data=b"t," + ",".join(f"c{i}" for i in range(300)).encode() + b"\n0" + b",1" * 300
          + b"\n\xff\n")
+@example(data=b't,"a\nb"\n0,x\n')  # a header cell quoted across lines: still a one-line message
 def test_read_table(scratch: Path, data: bytes) -> None:
     _check("read_table", scratch, data)
 
@@ -240,6 +241,7 @@ def test_cli_simulate_on_bad_option_values(option: str, value: str) -> None:
 
 @CLI_SETTINGS
 @given(option=st.sampled_from(ESTIMATE_OPTIONS), value=VALUES)
+@example(option="--noise-ut", value="1e300")
 def test_cli_estimate_on_bad_option_values(option: str, value: str) -> None:
     _check_option("estimate", option, value)
 
