@@ -306,6 +306,17 @@ def byte_damage(draw: st.DrawFn, data: bytes) -> bytes:
     return data
 
 
+def with_raw(doc: Any, path: tuple[str | int, ...], raw: str) -> bytes:
+    """The document as JSON with the value at `path` replaced by the raw text `raw` (which
+    json.dumps cannot write: a 400-digit integer, deep nesting)."""
+    doc = copy.deepcopy(doc)
+    container = doc
+    for key in path[:-1]:
+        container = container[key]
+    container[path[-1]] = "@@raw@@"
+    return json.dumps(doc).replace('"@@raw@@"', raw).encode()
+
+
 def slots_of(value: Any) -> list[tuple[Any, Any]]:
     """Every (container, key or index) in a parsed JSON document."""
     out: list[tuple[Any, Any]] = []

@@ -36,6 +36,7 @@ from tests.fuzzing import (
     mutated_csv,
     mutated_json,
     run_command,
+    with_raw,
 )
 
 #: Readers take milliseconds an example; commands up to a few tenths of a second.
@@ -101,22 +102,23 @@ def test_read_poses(scratch: Path, data: bytes) -> None:
 @given(data=mutated_json(fuzzing.seed_rig()))
 @example(data=b"\xff\xfe{}")
 @example(data=b"[" * 5000)
-@example(data=f'{{"fingers": {{}}, "sensors": [{{"id": "a", "position_mm": [{HUGE}, 0, 0]}}]}}'.encode())
+@example(data=with_raw(fuzzing.seed_rig(), ("sensors", 0, "position_mm", 0), HUGE))
 def test_load_rig(scratch: Path, data: bytes) -> None:
     _check("load_rig", scratch, data)
 
 
 @READER_SETTINGS
 @given(data=mutated_json(fuzzing.seed_iron()))
-@example(data=f'{{"sensors": {{"s0": {{"offset_uT": [{HUGE}, 0, 0]}}}}}}'.encode())
-@example(data=f'{{"field_uT": {HUGE}, "sensors": {{"s0": {{"offset_uT": [0, 0, 0]}}}}}}'.encode())
+@example(data=with_raw(fuzzing.seed_iron(), ("sensors", "s0", "offset_uT", 0), HUGE))
+@example(data=with_raw(fuzzing.seed_iron(), ("field_uT",), HUGE))
 def test_load_iron(scratch: Path, data: bytes) -> None:
     _check("load_iron", scratch, data)
 
 
 @READER_SETTINGS
 @given(data=mutated_json(fuzzing.seed_fit()))
-@example(data=f'{{"background_H_uT": [{HUGE}, 0, 0], "sensors": {{}}}}'.encode())
+@example(data=with_raw(fuzzing.seed_fit(), ("background_H_uT", 0), HUGE))
+@example(data=with_raw(fuzzing.seed_fit(), ("sensors", "s1", "background_uT"), "[" * 3000 + "]" * 3000))
 def test_load_fit(scratch: Path, data: bytes) -> None:
     _check("load_fit", scratch, data)
 
