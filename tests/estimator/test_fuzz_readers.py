@@ -237,6 +237,8 @@ def _check_option(command: str, option: str, value: str) -> None:
 @given(option=st.sampled_from(SIMULATE_OPTIONS), value=VALUES)
 @example(option="--duration", value="1e9")
 @example(option="--rate", value="1e9")
+@example(option="--rate", value="inf")
+@example(option="-o", value="x" * 300)  # a name longer than the file system takes
 def test_cli_simulate_on_bad_option_values(option: str, value: str) -> None:
     _check_option("simulate", option, value)
 
