@@ -591,8 +591,9 @@ def check_cli(argv: list[str], folder: Path, outputs: Outputs | None = None,
     """Run `maghand argv` in-process with every file it may touch inside `folder` and check
     the invariant. `outputs` (placeholder → (path, kind)) are checked for completeness after
     exit 0; without it only the rest of the invariant is checked. Files in `folder` before the
-    run are inputs: none may change, and after a failure no new file may remain. The command
-    runs in `folder`, so that relative paths land there too."""
+    run are inputs: none may change (unless argv names it only as an output), and after a
+    failure no new file may remain. The command runs in `folder`, so that relative paths land
+    there too."""
     before = _snapshot(folder)
     stderr = io.StringIO()
     argparse_exit = False
@@ -609,7 +610,8 @@ def check_cli(argv: list[str], folder: Path, outputs: Outputs | None = None,
     except BaseException as exc:  # any other exception is the bug looked for
         return exception_violation(target, exc)
     after = _snapshot(folder)
-    changed = [p for p, digest in before.items() if after.get(p) != digest]
+    changed = [p for p, digest in before.items()
+               if after.get(p) != digest and not _named_only_as_output(p, argv)]
     if changed:
         return Violation(target, "changed input", f"{', '.join(changed)} changed (exit {code}); "
                          f"argv {argv}", _role(changed[0], argv))
@@ -643,6 +645,18 @@ def check_cli(argv: list[str], folder: Path, outputs: Outputs | None = None,
         return Violation(target, "message", f"names no file or option: {lines[0]!r}; argv {argv}",
                          lines[0].split(": ")[2][:30] if lines[0].count(": ") > 1 else "")
     return None
+
+
+#: Options whose value the command writes.
+OUTPUT_OPTIONS = ("-o", "--output", "--truth", "--measured-rig", "--true-iron")
+
+
+def _named_only_as_output(path: str, argv: list[str]) -> bool:
+    """The file is given only as the value of output options: overwriting it was asked for."""
+    named = [i for i, token in enumerate(argv)
+             if token == path or any(token == f"{o}={path}" for o in OUTPUT_OPTIONS)]
+    return bool(named) and all(argv[i] != path or (i and argv[i - 1] in OUTPUT_OPTIONS)
+                               for i in named)
 
 
 def _role(path: str, argv: list[str]) -> str:

@@ -182,12 +182,19 @@ def _table(slot: str) -> list[list[str]]:
 def _run(command: str, overrides: dict[str, bytes] | None = None,
          extra: list[str] | None = None, outputs: dict[str, str] | None = None) -> Violation | None:
     """One command in a fresh workspace, isolated; `outputs` maps an output to an input slot
-    (the output is then that file) or to 'missing' (a folder that does not exist)."""
+    (the output is then that file), to another output's placeholder (both the same file) or
+    to 'missing' (a folder that does not exist)."""
     with tempfile.TemporaryDirectory(prefix="maghand-cli-") as name:
         folder = Path(name)
         files = fuzzing.write_workspace(folder, overrides)
-        paths = {placeholder: folder / "nowhere" / "out.file" if slot == "missing" else files[slot]
-                 for placeholder, slot in (outputs or {}).items()}
+        paths = {}
+        for placeholder, slot in (outputs or {}).items():
+            if slot == "missing":
+                paths[placeholder] = folder / "nowhere" / "out.file"
+            elif slot in files:
+                paths[placeholder] = files[slot]
+            else:  # another output of the same command
+                paths[placeholder] = Path(fuzzing.command_argv(folder, files, [f"{{{slot}}}"])[0])
         limit = COMMANDS[command].limit_s
         return isolated(lambda: run_command(command, folder, files, extra, paths or None),
                         command, limit)
@@ -265,9 +272,11 @@ OUTPUT_NAMES = {name: sorted(command.outputs) for name, command in COMMANDS.item
 @given(data=st.data(), command=st.sampled_from(sorted(OUTPUT_NAMES)))
 def test_cli_outputs_never_overwrite_inputs_or_stay_half_written(data: st.DataObject,
                                                                  command: str) -> None:
-    """An output named as one of the command's own input files, or in a folder that does not
-    exist: exit 2 with the inputs untouched and no other output left behind."""
+    """An output named as one of the command's own input files, as another of its outputs, or
+    in a folder that does not exist: exit 2 with the inputs untouched and no other output
+    left behind (or exit 0 with every output complete)."""
     output = data.draw(st.sampled_from(OUTPUT_NAMES[command]), label="output")
-    onto = data.draw(st.sampled_from([*COMMAND_INPUTS[command], "missing"]), label="onto")
+    others = [o for o in OUTPUT_NAMES[command] if o != output]
+    onto = data.draw(st.sampled_from([*COMMAND_INPUTS[command], *others, "missing"]), label="onto")
     violation = _run(command, outputs={output: onto})
     assert violation is None, str(violation)
