@@ -166,7 +166,7 @@ def test_read_table_memory_follows_the_file_size(scratch: Path, columns: int,
 
 # --- the command line ------------------------------------------------------------------------
 
-#: The input slots each command reads, and whether each holds JSON.
+#: The input slots each command reads; the JSON ones and their seeds.
 COMMAND_INPUTS = {"estimate": ["rec", "rig", "iron", "fit"], "calibrate_iron": ["figure8", "rig"],
                   "calibrate_fit": ["gesture", "rig"], "simulate": ["rig"]}
 JSON_SLOTS = {"rig": fuzzing.seed_rig, "iron": fuzzing.seed_iron, "fit": fuzzing.seed_fit}
