@@ -38,6 +38,8 @@ def read_json(path: str | Path, what: str) -> Any:
         raise InputError(source, f"not valid JSON (line {exc.lineno}: {exc.msg})") from None
     except RecursionError:
         raise InputError(source, f"not a {what}: its JSON is nested too deeply") from None
+    except ValueError as exc:  # an integer of thousands of digits
+        raise InputError(source, f"not a {what}: {exc}") from None
 
 
 def read_json_object(path: str | Path, what: str) -> dict[str, Any]:
@@ -55,7 +57,7 @@ def number_array(value: Any, shape: tuple[int, ...], key: str, source: str) -> F
         raise InputError(source, f"missing key '{key}'")
     try:
         arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         arr = None
     if arr is None or arr.shape != shape or not all(math.isfinite(v) for v in arr.ravel()):
         what = "three numbers" if shape == (3,) else "a 3×3 matrix of numbers"

@@ -208,9 +208,15 @@ def _require(data: dict[str, Any], key: str, kind: type, source: str) -> Any:
 
 
 def _number(value: Any, key: str, source: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise InputError(source, f"key '{key}' must be a finite number, not {value!r}")
-    return float(value)
+    if not isinstance(value, bool) and isinstance(value, int | float):
+        try:
+            number = float(value)  # an integer of hundreds of digits does not fit
+        except OverflowError:
+            number = math.inf
+        if math.isfinite(number):
+            return number
+    shown = repr(value) if len(repr(value)) <= 40 else repr(value)[:37] + "..."
+    raise InputError(source, f"key '{key}' must be a finite number, not {shown}")
 
 
 def _vector(value: Any, key: str, source: str) -> tuple[float, float, float]:

@@ -667,6 +667,10 @@ def _role(path: str, argv: list[str]) -> str:
     return "derived"
 
 
+#: the short options of the command line, with the long name its messages use
+SHORT_OPTIONS = {"-o": "--output"}
+
+
 def _names_file_or_option(line: str, argv: list[str], folder: Path) -> bool:
     text = line.removeprefix("maghand: error: ")
     if str(folder) in text:
@@ -676,6 +680,8 @@ def _names_file_or_option(line: str, argv: list[str], folder: Path) -> bool:
             return True
         if token and not token.startswith("-") and text.startswith(f"{token}: "):
             return True  # a file named as given, relative or not
+        if token in SHORT_OPTIONS and text.startswith(f"{SHORT_OPTIONS[token]}: "):
+            return True  # -o given, --output named
     return False
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -88,9 +89,11 @@ def iron_from_dict(data: dict[str, Any], source: str = "iron calibration",
     for sid in sensor_ids or []:
         if sid not in sensors and sid not in missing:
             raise InputError(source, f"no calibration for sensor '{sid}' in key 'sensors'")
-    field = data.get("field_uT", float("nan"))
-    if not isinstance(field, int | float) or isinstance(field, bool):
-        raise InputError(source, "key 'field_uT' must be a number")
+    field = data.get("field_uT", math.nan)
+    if not isinstance(field, int | float) or isinstance(field, bool) \
+            or not ((isinstance(field, float) and math.isnan(field))
+                    or abs(field) <= MAX_READING_UT):
+        raise InputError(source, f"key 'field_uT' must be a number within ±{MAX_READING_UT:g} µT")
     method = data.get("method", "unknown")
     extra = {k: v for k, v in data.items() if k not in ("method", "field_uT", "sensors")}
     return IronCalibration(str(method), float(field), sensors, extra)

@@ -36,7 +36,14 @@ class Outputs:
         self.pending: list[tuple[Path, Path]] = []  # (temporary, final)
 
     def add(self, path: str, what: str, option: str) -> Path:
-        out = Path(path)
+        try:
+            return self._add(Path(path), what, option)
+        except OSError as exc:  # a name too long, a folder not searchable
+            shown = path if len(path) <= 60 else path[:57] + "..."
+            raise InputError(option, f"cannot write the {what} '{shown}' ({exc.strerror})"
+                             ) from None
+
+    def _add(self, out: Path, what: str, option: str) -> Path:
         parent = out.parent if str(out.parent) else Path(".")
         if not parent.is_dir():
             raise InputError(str(out), f"cannot write the {what}: folder '{parent}' does not "
@@ -50,7 +57,8 @@ class Outputs:
         for _, other in self.pending:
             if _same(out, other):
                 raise InputError(option, f"'{out}' is named for two outputs")
-        temporary = out.with_name(f".{out.name}.{os.getpid()}.partial")
+        # beside the output (a rename stays on one file system), its name within NAME_MAX
+        temporary = out.with_name(f".{out.name[:200]}.{os.getpid()}.partial")
         self.pending.append((temporary, out))
         return temporary
 

@@ -44,6 +44,10 @@ def read_table(path: str | Path, required: list[str],
         raise InputError(source, "line 1: one column, with ';' in it: the columns are "
                          "separated by ',' (save as comma-separated CSV, not with ';')")
     header = [cell.strip() for cell in rows[0]]
+    broken = next((name for name in header if "\n" in name or "\r" in name), None)
+    if broken is not None:
+        raise InputError(source, f"line 1: a column name holds a line break "
+                         f"({broken.splitlines()[0][:40]!r}...)")
     seen: set[str] = set()
     for name in header:
         if name in seen:
@@ -55,11 +59,11 @@ def read_table(path: str | Path, required: list[str],
         raise InputError(source, f"line 1: missing column '{missing[0]}'{more}")
     width = len(header)
     limits = [math.inf if max_abs is None else max_abs(name) for name in header]
-    values = np.full((len(rows) - 1, width), np.nan)
+    data = [(number, row) for number, row in enumerate(rows[1:], start=2)
+            if row and not (len(row) == 1 and not row[0].strip())]  # blank lines skipped
+    values = np.full((len(data), width), np.nan)
     count = 0
-    for number, row in enumerate(rows[1:], start=2):
-        if not row or (len(row) == 1 and not row[0].strip()):
-            continue  # blank line
+    for number, row in data:
         if len(row) != width:
             raise InputError(source, f"line {number}: {len(row)} cells, the header has {width}")
         out = values[count]

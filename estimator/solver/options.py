@@ -15,6 +15,8 @@ Method = Literal["lm", "slsqp", "bfgs"]
 Prior = Literal["none", "filter", "smoother"]
 METHODS: tuple[Method, ...] = ("lm", "slsqp", "bfgs")
 PRIORS: tuple[Prior, ...] = ("none", "filter", "smoother")
+#: µT: a magnetometer noisier than this measures nothing a fingertip magnet does
+MAX_NOISE_UT = 1000.0
 AUTO_COOLDOWN_S = 0.1  # reseed_cooldown_s=None with at least two readings per unknown
 
 #: Start poses per finger (θ_MCP, θ_PIP, φ_MCP in degrees) for (re-)seeding: open hand,
@@ -87,8 +89,10 @@ class EstimateOptions:
             raise InputError(source, f"unknown method '{self.method}' ({', '.join(METHODS)})")
         if self.prior not in PRIORS:
             raise InputError(source, f"unknown prior '{self.prior}' ({', '.join(PRIORS)})")
-        if self.noise_ut is not None and not (math.isfinite(self.noise_ut) and self.noise_ut > 0):
-            raise InputError(source, f"option noise_ut must be a positive number, not {self.noise_ut}")
+        if self.noise_ut is not None and not (math.isfinite(self.noise_ut)
+                                              and 0 < self.noise_ut <= MAX_NOISE_UT):
+            raise InputError(source, f"option noise_ut must be a positive number of µT up to "
+                             f"{MAX_NOISE_UT:g}, not {self.noise_ut}")
         for name in ("accel_psd", "init_sigma_deg", "init_rate_sigma_dps",
                      "max_sigma_deg", "max_rate_sigma_dps", "reseed_chi", "reseed_floor_ut", "reseed_gain"):
             value = getattr(self, name)
