@@ -177,7 +177,7 @@ def estimate_recording(rig: Rig, rec: Recording, options: EstimateOptions,
 
 def _judge_fit(result: EstimateResult, model: _core.Model, y: FloatArray,
                mask: NDArray[np.bool_], options: EstimateOptions) -> None:
-    """Set the result's misfit frames and culprit (estimator.misfit)."""
+    """Set the result's misfit frames, their status MISFIT, and the culprit (estimator.misfit)."""
     n = result.n_frames
     noise = options.noise_ut or estimate_noise(y, mask)
     states = np.ascontiguousarray(np.nan_to_num(result.states.reshape(n, -1)))
@@ -186,6 +186,7 @@ def _judge_fit(result: EstimateResult, model: _core.Model, y: FloatArray,
     field = np.sqrt(np.sum(predicted ** 2, axis=1) / used)
     field[result.status == FrameStatus.FAILED] = np.nan
     found = misfit(result.residual_ut, noise, field)
+    result.status[found.frames & (result.status != FrameStatus.FAILED)] = FrameStatus.MISFIT
     result.misfit = found.frames
     result.misfit_culprit = found.culprit
 

@@ -161,8 +161,8 @@ def rig_from_dict(data: Any, source: str = "rig") -> Rig:
         bones = _vector(entry.get("bones_mm"), f"{key}.bones_mm", source)
         for i, v in enumerate(bones):
             if not 0 < v <= MAX_BONE_MM:
-                raise InputError(source, f"key '{key}.bones_mm[{i}]' must be a length between 0 "
-                                 f"and {MAX_BONE_MM:g} mm, not {v:g}")
+                raise InputError(source, f"key '{key}.bones_mm[{i}]': {v:g} mm is outside the "
+                                 f"0–{MAX_BONE_MM:g} mm a finger bone can be")
         offset = (0.0, 0.0, 0.0)
         if "magnet_offset_mm" in entry:
             offset = _vector(entry["magnet_offset_mm"], f"{key}.magnet_offset_mm", source)

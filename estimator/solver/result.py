@@ -19,6 +19,11 @@ class FrameStatus(IntEnum):
     CONVERGED = _core.STATUS_CONVERGED  # solved, inside the bounds
     BOUNDED = _core.STATUS_BOUNDED      # solved, at least one angle on its bound
     FAILED = _core.STATUS_FAILED        # no estimate (no usable reading, or the solve failed)
+    MISFIT = 3  # solved, but its residual says the model does not fit it (estimator.misfit)
+
+
+#: FrameStatus by value, as stored estimates and their exports spell it
+STATUS_NAMES = ("converged", "bounded", "failed", "misfit")
 
 
 @dataclass

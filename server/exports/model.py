@@ -19,10 +19,11 @@ from estimator.io.poses import JOINTS, Poses
 from estimator.io.recording import Recording
 from estimator.kinematics import bone_direction
 from estimator.rig import Rig
+from estimator.solver.result import STATUS_NAMES
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
-STATUSES = ("converged", "bounded", "failed")
+STATUSES = STATUS_NAMES
 SOURCE = "session data"
 #: The sign convention of every angle we export (conventions.md), stated in files and reports.
 SIGN_CONVENTION = ("flexion positive, extension (hyperextension) negative; ab/adduction "
@@ -34,7 +35,8 @@ class SessionData:
     """One session's poses and readings.
 
     poses: t (F,) s, fingers (K,), angles (F, K, 4) degrees θ_MCP, θ_PIP, θ_DIP, φ_MCP, NaN
-    where not estimated; status (F,) 'converged' | 'bounded' | 'failed'; residual_ut (F,) µT;
+    where not estimated; status (F,) 'converged' | 'bounded' | 'failed' | 'misfit' (solved, the
+    model does not fit: estimator.misfit); residual_ut (F,) µT;
     which: 'final' (the offline re-estimate) or 'live' (the poses shown during the session);
     raw: the recording the poses came from (same frames), or None; calibration: a free-form
     description of the calibration used. Validated on construction (InputError naming the field).

@@ -24,12 +24,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from estimator.errors import InputError
+from estimator.solver.result import STATUS_NAMES
 from server.devices.base import Device, DeviceStatus, RawFrame
 from server.live.fanout import Hub
 from server.live.rate import RateMeter
 from server.storage import models
 from server.storage.db import Database
-from server.storage.frames import STATUS_NAMES, FrameRow, PoseRow, insert_frames, insert_poses
+from server.storage.frames import FrameRow, PoseRow, insert_frames, insert_poses
 
 log = logging.getLogger("maghand.live")
 FloatArray = NDArray[np.float64]

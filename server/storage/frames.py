@@ -12,10 +12,10 @@ from sqlalchemy.orm import Session
 
 from estimator.io.poses import Poses
 from estimator.io.recording import Recording
+from estimator.solver.result import STATUS_NAMES
 from server.storage import models
 
 FloatArray = NDArray[np.float64]
-STATUS_NAMES = ("converged", "bounded", "failed")
 
 
 @dataclass(frozen=True)

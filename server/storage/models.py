@@ -169,7 +169,7 @@ class Estimate(Base):
 
 class Pose(Base):
     """angles: float32 (K, 4) degrees in the estimate's finger order (NaN when failed);
-    status: 0 converged, 1 bounded, 2 failed (estimator.solver.FrameStatus)."""
+    status: 0 converged, 1 bounded, 2 failed, 3 misfit (estimator.solver.FrameStatus)."""
 
     __tablename__ = "poses"
     estimate_id: Mapped[str] = mapped_column(ForeignKey("estimates.id"), primary_key=True)

@@ -14,7 +14,12 @@ import numpy as np
 import pytest
 
 from estimator import __version__
+from estimator.calibration.iron import load_iron
 from estimator.io import read_poses, read_recording, write_recording
+from estimator.pipeline import estimate_recording
+from estimator.rig import load_rig
+from estimator.solver import EstimateOptions
+from estimator.solver.result import FrameStatus
 from tests.estimator.test_cli import MAGHAND, run
 
 RIG = Path(__file__).resolve().parents[2] / "estimator" / "data" / "default_rig.json"
@@ -210,3 +215,15 @@ def test_a_fit_without_iron_says_so_first(glove: dict[str, Path], tmp_path: Path
     with_iron = run("calibrate", "fit", gesture, "--rig", glove["rig"], "--iron",
                     glove["figure8.iron"], "-o", tmp_path / "f.json")
     assert with_iron.returncode == 0, with_iron.stderr
+
+
+def test_the_frames_status_says_misfit_too(glove: dict[str, Path]) -> None:
+    rig = load_rig(glove["rig"])
+    rec = read_recording(glove["test"], rig)
+    for iron, expect in (("figure8.iron", False), ("other8.iron", True)):
+        result = estimate_recording(rig, rec, EstimateOptions(),
+                                    iron=load_iron(glove[iron], rig.sensor_ids))
+        share = float(np.mean(result.status == FrameStatus.MISFIT))
+        assert (share > 0.5) if expect else (share == 0.0), (iron, share)
+        assert result.misfit_culprit == ("offsets" if expect else "")
+        assert np.all(result.status[result.misfit] == FrameStatus.MISFIT)

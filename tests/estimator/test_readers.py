@@ -41,7 +41,7 @@ def test_rig_round_trip(example_rig: Rig) -> None:
     ('{"fingers": {"index": {"mcp_mm": [1,2], "bones_mm": [1,2,3]}}, "sensors": [{"id": "a", '
      '"position_mm": [0,0,0]}]}', "fingers.index.mcp_mm' must be a list of three numbers"),
     ('{"fingers": {"index": {"mcp_mm": [1,2,3], "bones_mm": [1,-2,3]}}, "sensors": [{"id": "a", '
-     '"position_mm": [0,0,0]}]}', "bones_mm[1]' must be a length between 0 and 120 mm, not -2"),
+     '"position_mm": [0,0,0]}]}', "bones_mm[1]': -2 mm is outside the 0–120 mm a finger bone can be"),
     ('{"fingers": {"thumb": {"mcp_mm": [1,2,3], "bones_mm": [1,2,3]}}, "sensors": []}',
      "unknown finger 'thumb'"),
     ('{"fingers": {"index": {"mcp_mm": [1,2,3], "bones_mm": [1,2,3], "magnet_offset_mm": '
@@ -131,7 +131,7 @@ def _rig_text(example_rig: Rig, **changes: object) -> str:
     ({"magnet": {"length_mm": 15, "diameter_mm": 5, "remanence_T": 1000, "polarity": 1}},
      "remanence_T' must be between 0 and 2 T (NdFeB reaches about 1.45 T), not 1000"),
     ({"fingers": {"index": {"mcp_mm": [25, 27, -15], "bones_mm": [1e6, 26, 18]}}},
-     "fingers.index.bones_mm[0]' must be a length between 0 and 120 mm, not 1e+06"),
+     "fingers.index.bones_mm[0]': 1e+06 mm is outside the 0–120 mm a finger bone can be"),
     ({"fingers": {"index": {"mcp_mm": [25e3, 27, -15], "bones_mm": [46, 26, 18]}}},
      "fingers.index.mcp_mm[0]' must be within ±300 mm"),
 ])

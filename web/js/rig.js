@@ -63,13 +63,14 @@ function collect(form, base, hand) {
   return { hand, fingers, sensors, magnet, magnets_on };
 }
 
-/** Puts each `path: message` of a 422 detail next to its field; the rest in `general`. */
+/** Puts each `path: message` of a 422 detail next to its field (also the readers' own
+ * `key 'path': message` and `key 'path' must ...`); the rest in `general`. */
 export function markErrors(form, detail, general) {
   form.querySelectorAll(".field-error").forEach((e) => { e.textContent = ""; });
   form.querySelectorAll("input.invalid").forEach((e) => e.classList.remove("invalid"));
   const rest = [];
   for (const part of String(detail).split("; ")) {
-    const m = /^([\w.[\]-]+): (.*)$/.exec(part);
+    const m = /^key '([\w.[\]-]+)':? (.*)$/.exec(part) || /^([\w.[\]-]+): (.*)$/.exec(part);
     const inputs = m ? [...form.querySelectorAll("[data-path]")].filter((e) => e.dataset.path === m[1] || e.dataset.path.startsWith(`${m[1]}[`)) : [];
     if (!inputs.length) { rest.push(part); continue; }
     inputs.forEach((e) => { e.classList.add("invalid"); e.setAttribute("aria-invalid", "true"); });
