@@ -92,7 +92,13 @@ def test_frames_fed_one_by_one_give_the_offline_filter(glove: Glove,
     # in the iron calibration differs (1e-14 µT), which the filter's iterations can carry to
     # a few 1e-3 ° at a sensitive frame (seen: 0.002° at one frame of 600)
     np.testing.assert_allclose(angles(live), batch.poses().angles, atol=1e-2)
-    assert [p.status for p in live] == [FrameStatus(s).name.lower() for s in batch.status]
+    # the offline estimate marks frames the model does not fit (here, with the static background
+    # of a turning hand, many) MISFIT; a live frame keeps api.md's converged or bounded
+    for pose, status in zip(live, batch.status, strict=True):
+        if status == FrameStatus.MISFIT:
+            assert pose.status in ("converged", "bounded")
+        else:
+            assert pose.status == FrameStatus(status).name.lower()
     np.testing.assert_allclose([p.residual_ut for p in live], batch.residual_ut, rtol=1e-4)
     assert [p.reseeded for p in live] == list(batch.reseeded)
     assert [p.t for p in live] == list(rec.t)
