@@ -7,6 +7,7 @@ name the file and key, and `Rig.to_dict` writes it back in the file's units (mm)
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -137,6 +138,20 @@ def load_rig(path: str | Path) -> Rig:
     return rig_from_dict(read_json(path, "rig file"), str(path))
 
 
+def check_finger_mm(mcp_mm: Sequence[float], bones_mm: Sequence[float], key: str,
+                    source: str) -> None:
+    """A finger's MCP centre and bones (mm) within what a hand can be (MAX_POSITION_MM,
+    MAX_BONE_MM), else InputError naming the coordinate or bone under `key`."""
+    for i, v in enumerate(mcp_mm):
+        if abs(v) > MAX_POSITION_MM:
+            raise InputError(source, f"key '{key}.mcp_mm[{i}]' must be within "
+                             f"±{MAX_POSITION_MM:g} mm of the bracket, not {v:g}")
+    for i, v in enumerate(bones_mm):
+        if not 0 < v <= MAX_BONE_MM:
+            raise InputError(source, f"key '{key}.bones_mm[{i}]': {v:g} mm is outside the "
+                             f"0–{MAX_BONE_MM:g} mm a finger bone can be")
+
+
 def rig_from_dict(data: Any, source: str = "rig") -> Rig:
     """Validate a rig given as parsed JSON (mm, formats.md) and convert it to SI."""
     if not isinstance(data, dict):
@@ -154,15 +169,8 @@ def rig_from_dict(data: Any, source: str = "rig") -> Rig:
         if not isinstance(entry, dict):
             raise InputError(source, f"key '{key}' must be an object")
         mcp = _vector(entry.get("mcp_mm"), f"{key}.mcp_mm", source)
-        for i, v in enumerate(mcp):
-            if abs(v) > MAX_POSITION_MM:
-                raise InputError(source, f"key '{key}.mcp_mm[{i}]' must be within "
-                                 f"±{MAX_POSITION_MM:g} mm of the bracket, not {v:g}")
         bones = _vector(entry.get("bones_mm"), f"{key}.bones_mm", source)
-        for i, v in enumerate(bones):
-            if not 0 < v <= MAX_BONE_MM:
-                raise InputError(source, f"key '{key}.bones_mm[{i}]': {v:g} mm is outside the "
-                                 f"0–{MAX_BONE_MM:g} mm a finger bone can be")
+        check_finger_mm(mcp, bones, key, source)
         offset = (0.0, 0.0, 0.0)
         if "magnet_offset_mm" in entry:
             offset = _vector(entry["magnet_offset_mm"], f"{key}.magnet_offset_mm", source)

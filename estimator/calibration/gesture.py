@@ -34,10 +34,10 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from estimator.errors import InputError
-from estimator.io.recording import MAX_READING_UT, Recording
+from estimator.io.recording import Recording, check_field_ut
 from estimator.jsonfile import number_array, read_json_object
 from estimator.model import Geometry
-from estimator.rig import MAX_BONE_MM, MAX_POSITION_MM, Finger, Rig
+from estimator.rig import Finger, Rig, check_finger_mm
 
 FloatArray = NDArray[np.float64]
 
@@ -161,7 +161,7 @@ def fit_from_dict(data: dict[str, Any], source: str, sensor_ids: list[str],
     if not isinstance(gain, int | float) or isinstance(gain, bool) or not 0.2 < gain < 5:
         raise InputError(source, "key 'gain' must be a number between 0.2 and 5")
     background = number_array(data.get("background_H_uT"), (3,), "background_H_uT", source)
-    _plausible_field(background, "background_H_uT", source)
+    check_field_ut(background, "background_H_uT", source)
     sensors_raw = data.get("sensors")
     if not isinstance(sensors_raw, dict):
         raise InputError(source, "key 'sensors' must be an object with one entry per sensor")
@@ -174,7 +174,7 @@ def fit_from_dict(data: dict[str, Any], source: str, sensor_ids: list[str],
             raise InputError(source, f"no background for sensor '{sid}' in key 'sensors'")
         backgrounds[sid] = number_array(entry.get("background_uT"), (3,),
                                         f"sensors.{sid}.background_uT", source)
-        _plausible_field(backgrounds[sid], f"sensors.{sid}.background_uT", source)
+        check_field_ut(backgrounds[sid], f"sensors.{sid}.background_uT", source)
         if "scale" in entry:
             scales[sid] = number_array(entry["scale"], (3,), f"sensors.{sid}.scale", source)
             if np.any(scales[sid] <= 0.1) or np.any(scales[sid] >= 10):
@@ -197,12 +197,7 @@ def fit_from_dict(data: dict[str, Any], source: str, sensor_ids: list[str],
                 raise InputError(source, f"key 'fingers.{name}' must be an object")
             mcp = number_array(entry.get("mcp_mm"), (3,), f"fingers.{name}.mcp_mm", source)
             bones = number_array(entry.get("bones_mm"), (3,), f"fingers.{name}.bones_mm", source)
-            if np.any(bones <= 0) or np.any(bones > MAX_BONE_MM):
-                raise InputError(source, f"key 'fingers.{name}.bones_mm' must hold lengths "
-                                 f"between 0 and {MAX_BONE_MM:g} mm")
-            if np.any(np.abs(mcp) > MAX_POSITION_MM):
-                raise InputError(source, f"key 'fingers.{name}.mcp_mm' must be within "
-                                 f"±{MAX_POSITION_MM:g} mm of the bracket")
+            check_finger_mm(mcp.tolist(), bones.tolist(), f"fingers.{name}", source)
             offset = np.zeros(3)
             if "magnet_offset_mm" in entry:
                 offset = number_array(entry["magnet_offset_mm"], (3,),
@@ -225,12 +220,6 @@ def fit_from_dict(data: dict[str, Any], source: str, sensor_ids: list[str],
     kept = {k: data[k] for k in ("noise_uT", "residual_uT") if isinstance(data.get(k), int | float)}
     return FitCalibration(float(gain), background, backgrounds, dims, world, kept, method, scales,
                           positions, anchoring)
-
-
-def _plausible_field(value: FloatArray, key: str, source: str) -> None:
-    """A background field no magnetometer could read is a corrupt or foreign file."""
-    if np.any(np.abs(value) > MAX_READING_UT):
-        raise InputError(source, f"key '{key}' must be within ±{MAX_READING_UT:g} µT")
 
 
 def apply_fit_to_rig(rig: Rig, fit: FitCalibration) -> Rig:

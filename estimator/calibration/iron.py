@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from estimator.errors import InputError
-from estimator.io.recording import MAX_READING_UT
+from estimator.io.recording import MAX_READING_UT, check_field_ut
 from estimator.jsonfile import number_array, read_json_object
 
 #: a soft-iron correction stretches or shrinks a reading by at most this factor (a sensor
@@ -72,9 +72,7 @@ def iron_from_dict(data: dict[str, Any], source: str = "iron calibration",
         if not isinstance(entry, dict):
             raise InputError(source, f"key '{key}' must be an object")
         offset = number_array(entry.get("offset_uT"), (3,), f"{key}.offset_uT", source)
-        if np.any(np.abs(offset) > MAX_READING_UT):
-            raise InputError(source, f"key '{key}.offset_uT' must be within "
-                             f"±{MAX_READING_UT:g} µT (no magnetometer reads beyond 100 mT)")
+        check_field_ut(offset, f"{key}.offset_uT", source)
         soft = entry.get("soft_iron_inv", [[1, 0, 0], [0, 1, 0], [0, 0, 1]])
         inv = number_array(soft, (3, 3), f"{key}.soft_iron_inv", source)
         stretch = np.linalg.svd(inv, compute_uv=False)

@@ -61,12 +61,12 @@ def read_table(path: str | Path, required: list[str],
     limits = [math.inf if max_abs is None else max_abs(name) for name in header]
     data = [(number, row) for number, row in enumerate(rows[1:], start=2)
             if row and not (len(row) == 1 and not row[0].strip())]  # blank lines skipped
+    if not data:
+        raise InputError(source, "no data rows after the header")
     values = np.full((len(data), width), np.nan)
-    count = 0
-    for number, row in data:
+    for out, (number, row) in zip(values, data, strict=True):
         if len(row) != width:
             raise InputError(source, f"line {number}: {len(row)} cells, the header has {width}")
-        out = values[count]
         for col, cell in enumerate(row):
             text = cell.strip()
             if not text:
@@ -83,10 +83,7 @@ def read_table(path: str | Path, required: list[str],
                 raise InputError(source, f"line {number}, column '{header[col]}': {text} is "
                                  f"beyond ±{limits[col]:g}{why}")
             out[col] = value
-        count += 1
-    if count == 0:
-        raise InputError(source, "no data rows after the header")
-    return header, values[:count]
+    return header, values
 
 
 def _told(lines: TextIO, progress: Callable[[int], None]) -> Iterator[str]:

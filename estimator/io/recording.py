@@ -52,6 +52,14 @@ def sensors_in_header(source: str, header: list[str]) -> list[str]:
     return ids
 
 
+def check_field_ut(value: FloatArray, key: str, source: str) -> None:
+    """A field (µT) in a calibration file within what a magnetometer reads, else InputError
+    naming the key: beyond it the file is corrupt or not one of ours."""
+    if np.any(np.abs(value) > MAX_READING_UT):
+        raise InputError(source, f"key '{key}' must be within ±{MAX_READING_UT:g} µT (no "
+                         "magnetometer reads beyond 100 mT)")
+
+
 def _limit(column: str) -> float:
     """The largest magnitude a column can hold: readings MAX_READING_UT, quaternion
     components a little over 1, anything else unbounded."""

@@ -103,6 +103,10 @@ def test_a_noisier_sensor_still_shows_the_rest_phase(example_rig: Rig, seed: int
      "key 'version' must be 1"),
     ('{"version": 1, "gain": 1.0, "background_H_uT": [1e9, 2, 3], "sensors": {}}',
      "background_H_uT' must be within"),
+    ('{"version": 1, "gain": 1.0, "background_H_uT": [1, 2, 3], "sensors": {'
+     + ", ".join(f'"s{i}": {{"background_uT": [0, 0, 0]}}' for i in range(4))
+     + '}, "fingers": {"index": {"mcp_mm": [0, 0, 0], '
+     '"bones_mm": [40, 1e6, 20]}}}', "fingers.index.bones_mm[1]': 1e+06 mm is outside"),
 ])
 def test_estimate_rejects_bad_fit_files(real1: Sample, tmp_path: Path, content: str,
                                         expected: str) -> None:
