@@ -1,0 +1,34 @@
+/* A magnetometer driver: its ranges, its fastest data rate, and three operations on one part
+ * at one address. The bracket selects the part's mux channel before calling any of them. */
+#ifndef MH_SENSOR_H
+#define MH_SENSOR_H
+
+#include "mh_i2c.h"
+
+typedef struct mh_range {
+    uint8_t code;          /* the code sent in SET RANGE and in every frame */
+    float full_scale_ut;   /* ± full scale, µT */
+    float scale_ut;        /* µT per count */
+} mh_range;
+
+typedef struct mh_driver {
+    const char *name;
+    const mh_range *ranges;
+    uint8_t n_ranges;
+    uint16_t max_rate_hz;    /* the part's fastest output data rate */
+    uint8_t read_bytes;      /* bytes on the bus for one reading, for the bus-time budget */
+    /* MH_OK when the part at address answers with its identity. */
+    int (*probe)(const mh_i2c *bus, uint8_t address);
+    /* Continuous conversion at an output rate of at least rate_hz, full scale range_code. */
+    int (*configure)(const mh_i2c *bus, uint8_t address, uint16_t rate_hz, uint8_t range_code);
+    /* The latest x, y, z counts, in the part's axes. */
+    int (*read)(const mh_i2c *bus, uint8_t address, int16_t xyz[3]);
+} mh_driver;
+
+/* The range with this code, or NULL. */
+const mh_range *mh_driver_range(const mh_driver *driver, uint8_t code);
+
+extern const mh_driver mh_lsm303d; /* the thesis' part: ±200..±1200 µT, up to 100 Hz */
+extern const mh_driver mh_lis3mdl; /* the current part: ±400..±1600 µT, up to 1000 Hz */
+
+#endif
