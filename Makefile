@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install serve demo test lint typecheck pytest bench fuzz clean
+.PHONY: install serve demo test lint typecheck firmware pytest bench fuzz clean
 
 install: $(STAMP)
 
@@ -21,13 +21,18 @@ serve: install
 demo: install
 	$(BIN)/python -m estimator.demo
 
-test: install lint typecheck pytest
+test: install lint typecheck firmware pytest
 
 lint: install
 	$(BIN)/ruff check .
 
 typecheck: install
 	$(BIN)/mypy
+
+# The bracket firmware's host tests (gcc, sanitizers); `make -C firmware cross` needs Debian's
+# gcc-arm-none-eabi and runs in .ci/run.
+firmware:
+	$(MAKE) -C firmware test
 
 pytest: install
 	$(BIN)/python -m pytest -q
@@ -54,3 +59,4 @@ fuzz: install $(VENV)/.fuzz-installed
 
 clean:
 	rm -rf $(VENV) build *.egg-info estimator/_core/*.c estimator/_core/*.so
+	$(MAKE) -C firmware clean

@@ -125,6 +125,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                    calibrations):
         app.include_router(module.router)
     app.include_router(viewer_routes.router)
-    if WEB_DIR.is_dir():  # last: /api, /view, /viewer, /docs match first
-        app.mount("/", StaticFiles(directory=WEB_DIR, html=True), name="web")
+    web_dir = settings.web_dir or WEB_DIR
+    if web_dir.is_dir():  # last: /api, /view, /viewer, /docs match first
+        app.mount("/", StaticFiles(directory=web_dir, html=True), name="web")
+    else:
+        log.warning("no web pages at %s (MAGHAND_WEB_DIR): serving the API only", web_dir)
     return app

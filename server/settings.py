@@ -18,6 +18,9 @@ class Settings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="MAGHAND_", extra="ignore")
 
     data_dir: Path = Path("maghand-data")
+    #: the clinician's pages; default: web/ of the checkout (an installed wheel has none: the
+    #: container image copies them and sets MAGHAND_WEB_DIR)
+    web_dir: Path | None = None
     database_url: str | None = None
     host: str = "127.0.0.1"
     port: int = 8000
