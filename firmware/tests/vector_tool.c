@@ -7,7 +7,8 @@
  *   command HEX                    -> the control reply, hex, for the bracket
  *   sample FX FY FZ                -> part i gets (FX + i, FY − i, FZ); the frame, hex
  *   info                           -> the sensor-info record, hex
- *   kill I                         -> part I stops answering */
+ *   kill I                         -> part I stops answering
+ *   disconnect                     -> the link dropped: streaming ends, as the board layer does */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -77,6 +78,8 @@ static void answer(char *line)
         print_hex(out, mh_bracket_poll(&fx.bracket, fx.bracket.next_us, out, sizeof out));
     } else if (strcmp(word, "info") == 0) {
         print_hex(out, mh_bracket_info(&fx.bracket, out, sizeof out));
+    } else if (strcmp(word, "disconnect") == 0) {
+        fx.bracket.streaming = false;
     } else if (strcmp(word, "kill") == 0) {
         fx.parts[atoi(strtok(0, " \n"))].dead = true;
     }
