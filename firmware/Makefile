@@ -6,6 +6,7 @@
 CC       ?= cc
 ARM_CC   ?= arm-none-eabi-gcc
 ARM_AR   ?= arm-none-eabi-ar
+ARM_SIZE ?= arm-none-eabi-size
 BUILD    := build
 CORE     := $(wildcard src/*.c)
 SIM      := tests/sim_bus.c tests/sim_parts.c tests/fixture.c
@@ -38,7 +39,7 @@ cross: $(CORE) $(wildcard src/*.h) | $(BUILD)/arm
 	for f in $(CORE); do \
 	    $(ARM_CC) $(ARM) -c $$f -o $(BUILD)/arm/$$(basename $$f .c).o || exit 1; done
 	$(ARM_AR) rcs $(BUILD)/arm/libmaghand_core.a $(BUILD)/arm/*.o
-	@echo "built $(BUILD)/arm/libmaghand_core.a for Cortex-M4"
+	$(ARM_SIZE) -t $(BUILD)/arm/libmaghand_core.a | tail -1  # text data bss: flash and RAM of the core
 
 $(BUILD) $(BUILD)/arm:
 	mkdir -p $@

@@ -149,10 +149,12 @@ size_t mh_bracket_sample(mh_bracket *b, uint32_t t_us, uint8_t *out, size_t cap)
         frame.quat_kind = b->imu->f32 ? MH_QUAT_F32 : MH_QUAT_Q14;
     if (!b->streaming)
         return 0;
-    size_t size = mh_pack_frame(&frame, out, cap);
-    if (size > 0)
-        b->start_pending = false;
-    return size;
+    return mh_pack_frame(&frame, out, cap);
+}
+
+void mh_bracket_delivered(mh_bracket *b)
+{
+    b->start_pending = false;
 }
 
 size_t mh_bracket_poll(mh_bracket *b, uint32_t now_us, uint8_t *out, size_t cap)

@@ -56,7 +56,7 @@ typedef struct mh_bracket {
     uint8_t range_code;
     float scale_ut;
     bool streaming;
-    bool start_pending;        /* the next frame sent is the first since power-up */
+    bool start_pending;        /* no frame delivered since power-up */
     bool clock_started;
     uint32_t seq;              /* of the next frame sampled */
     uint32_t next_us;          /* device time of the next tick */
@@ -80,6 +80,11 @@ bool mh_bracket_rate_supported(const mh_bracket *b, uint16_t rate_hz);
  * sensor is read; returns the frame's length in out when streaming, else 0. Ticks the loop
  * was too late for count as lost frames (the sequence number skips them). */
 size_t mh_bracket_poll(mh_bracket *b, uint32_t now_us, uint8_t *out, size_t cap);
+
+/* The board layer handed the last frame to the radio. Until the first such frame, every
+ * frame carries the stream-start flag: a receiver must see it once after a power-up, or it
+ * would take the restarted sequence numbers for late frames. */
+void mh_bracket_delivered(mh_bracket *b);
 
 /* Read every sensor now, stamped t_us, and pack the frame (the body of a tick). */
 size_t mh_bracket_sample(mh_bracket *b, uint32_t t_us, uint8_t *out, size_t cap);

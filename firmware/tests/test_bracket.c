@@ -90,8 +90,12 @@ static void every_sensor_in_every_frame(void)
     for (int i = 0; i < 8; i++)
         CHECK(reads_match(&fx, frame, i));
     CHECK(count_at(frame, 5, 1) == -MH_SATURATED);
+    /* not delivered (the radio's queue was full): the next frame still says stream start */
     CHECK(mh_bracket_sample(&fx.bracket, 789, frame, sizeof frame) > 0);
-    CHECK(seq_of(frame) == 2 && !(frame[1] & MH_FLAG_STREAM_START));
+    CHECK(seq_of(frame) == 2 && (frame[1] & MH_FLAG_STREAM_START));
+    mh_bracket_delivered(&fx.bracket);
+    CHECK(mh_bracket_sample(&fx.bracket, 999, frame, sizeof frame) > 0);
+    CHECK(seq_of(frame) == 3 && !(frame[1] & MH_FLAG_STREAM_START));
 }
 
 /* All sensors are read in one burst: the bus time of a tick, counted by the simulated bus,

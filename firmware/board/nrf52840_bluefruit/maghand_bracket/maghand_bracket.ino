@@ -204,6 +204,7 @@ void loop()
     serve_command();
     uint8_t frame[MH_MAX_FRAME];
     size_t n = mh_bracket_poll(&bracket, micros(), frame, sizeof frame);
-    if (n > 0 && Bluefruit.connected())
-        data_chr.notify(frame, (uint16_t)n); // a full queue drops the frame: a gap, not a stall
+    // a full queue drops the frame: a gap in the sequence, not a stall
+    if (n > 0 && Bluefruit.connected() && data_chr.notify(frame, (uint16_t)n))
+        mh_bracket_delivered(&bracket);
 }
