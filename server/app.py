@@ -126,8 +126,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.include_router(module.router)
     app.include_router(viewer_routes.router)
     web_dir = settings.web_dir or WEB_DIR
-    if web_dir.is_dir():  # last: /api, /view, /viewer, /docs match first
+    if (web_dir / "index.html").is_file():  # last: /api, /view, /viewer, /docs match first
         app.mount("/", StaticFiles(directory=web_dir, html=True), name="web")
-    else:
-        log.warning("no web pages at %s (MAGHAND_WEB_DIR): serving the API only", web_dir)
+    else:  # a folder without the pages (a typo, the data folder) is never served
+        log.warning("no index.html in %s (MAGHAND_WEB_DIR): serving the API only", web_dir)
     return app

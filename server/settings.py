@@ -7,7 +7,7 @@ import secrets
 from functools import cached_property
 from pathlib import Path
 
-from pydantic import Field
+from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -54,6 +54,13 @@ class Settings(BaseSettings):
     #: "module:callable" returning a server.devices.ble.BleakBackends (a custom or fake radio);
     #: empty: the platform's own bleak backend
     ble_backend: str = ""
+
+    @field_validator("web_dir", mode="before")
+    @classmethod
+    def _unset_when_empty(cls, value: object) -> object:
+        """MAGHAND_WEB_DIR= (empty, as compose's ${X:-} gives) means the default, never the
+        working directory."""
+        return None if isinstance(value, str) and not value.strip() else value
 
     @property
     def url(self) -> str:

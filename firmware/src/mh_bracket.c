@@ -44,8 +44,19 @@ bool mh_bracket_rate_supported(const mh_bracket *b, uint16_t rate_hz)
 static void set_period(mh_bracket *b, uint16_t rate_hz)
 {
     b->rate_hz = rate_hz;
-    b->period_rem = 1000000u % rate_hz;
-    b->phase = 0;
+    b->clock_started = false; /* tick times are counted from a new origin at the new rate */
+}
+
+/* Device time of tick k: exact on average, whatever 1e6 mod rate is; wraps like the clock. */
+static uint32_t tick_time(const mh_bracket *b, uint64_t k)
+{
+    return b->origin_us + (uint32_t)(k * 1000000u / b->rate_hz);
+}
+
+/* Whether device time t has reached `due` (modulo 2^32: within half the clock's period). */
+static bool reached(uint32_t t, uint32_t due)
+{
+    return (int32_t)(t - due) >= 0;
 }
 
 /* Probe and configure slot i with the settings in use. */
@@ -56,6 +67,7 @@ static int bring_up(mh_bracket *b, mh_sensor_slot *s)
     if (rc == MH_OK)
         rc = b->driver->configure(b->bus, s->address, b->rate_hz, b->range_code);
     s->online = rc == MH_OK;
+    s->fresh = s->online;
     return rc;
 }
 
@@ -79,7 +91,10 @@ int mh_bracket_begin(mh_bracket *b, uint16_t rate_hz, uint8_t range_code)
     const mh_range *range = mh_driver_range(b->driver, range_code);
     if (range == 0)
         return MH_EARG;
+    uint8_t info[MH_MAX_INFO];
     set_period(b, rate_hz);
+    if (mh_bracket_info(b, info, sizeof info) == 0)
+        return MH_EARG; /* more sensor ids than one attribute can carry */
     b->range_code = range_code;
     b->scale_ut = range->scale_ut;
     b->streaming = false;
@@ -102,8 +117,9 @@ int mh_bracket_begin(mh_bracket *b, uint16_t rate_hz, uint8_t range_code)
     return online;
 }
 
-/* One sensor's reading into xyz: MH_NO_READING when it is offline or the read failed, and a
- * part's own -32768 (its negative limit) kept as saturated. */
+/* One sensor's reading into xyz: MH_NO_READING when it is offline, was configured only now
+ * (no conversion yet), or the read failed; a part's own -32768 (its negative limit) is kept
+ * as saturated. */
 static void read_slot(mh_bracket *b, mh_sensor_slot *s, int16_t xyz[3])
 {
     xyz[0] = xyz[1] = xyz[2] = MH_NO_READING;
@@ -118,6 +134,10 @@ static void read_slot(mh_bracket *b, mh_sensor_slot *s, int16_t xyz[3])
             return;
         }
     }
+    if (s->fresh) { /* a part just out of power-down still shows its reset output */
+        s->fresh = false;
+        return;
+    }
     int16_t got[3];
     select_slot(b, s);
     int rc = b->driver->read(b->bus, s->address, got);
@@ -128,6 +148,15 @@ static void read_slot(mh_bracket *b, mh_sensor_slot *s, int16_t xyz[3])
     s->failures = 0;
     for (int k = 0; k < 3; k++)
         xyz[k] = got[k] == MH_NO_READING ? -MH_SATURATED : got[k];
+}
+
+/* An orientation with a NaN or infinite component is not sent (the protocol's are finite). */
+static bool finite4(const float q[4])
+{
+    for (int i = 0; i < 4; i++)
+        if (!(q[i] > -1e30f && q[i] < 1e30f))
+            return false;
+    return true;
 }
 
 size_t mh_bracket_sample(mh_bracket *b, uint32_t t_us, uint8_t *out, size_t cap)
@@ -145,7 +174,7 @@ size_t mh_bracket_sample(mh_bracket *b, uint32_t t_us, uint8_t *out, size_t cap)
         .counts = counts,
         .quat_kind = MH_QUAT_NONE,
     };
-    if (b->imu != 0 && b->imu->read(b->imu->ctx, frame.quat))
+    if (b->imu != 0 && b->imu->read(b->imu->ctx, frame.quat) && finite4(frame.quat))
         frame.quat_kind = b->imu->f32 ? MH_QUAT_F32 : MH_QUAT_Q14;
     if (!b->streaming)
         return 0;
@@ -159,21 +188,23 @@ void mh_bracket_delivered(mh_bracket *b)
 
 size_t mh_bracket_poll(mh_bracket *b, uint32_t now_us, uint8_t *out, size_t cap)
 {
-    uint32_t base = 1000000u / b->rate_hz;
+    if (b->rate_hz == 0)
+        return 0; /* never begun */
     if (!b->clock_started) {
         b->clock_started = true;
-        b->next_us = now_us;
+        b->origin_us = now_us;
+        b->ticks = 0;
     }
-    uint32_t ahead = b->next_us - now_us; /* modulo 2^32: the clock wraps */
-    if (ahead != 0 && ahead <= base + 1)
-        return 0; /* not due yet */
-    uint32_t missed = (now_us - b->next_us) / base; /* the loop came late */
-    b->missed_ticks += missed;
-    b->seq += missed;
-    uint64_t ticks = (uint64_t)missed + 1;
-    uint64_t rem = b->phase + ticks * b->period_rem;
-    b->next_us += (uint32_t)(ticks * base + rem / b->rate_hz);
-    b->phase = (uint32_t)(rem % b->rate_hz);
+    if (!reached(now_us, tick_time(b, b->ticks)))
+        return 0;
+    /* ticks the loop came too late for: every tick after this one whose time has passed */
+    uint64_t missed = (uint64_t)(now_us - tick_time(b, b->ticks)) * b->rate_hz / 1000000u;
+    while (missed > 0 && !reached(now_us, tick_time(b, b->ticks + missed)))
+        missed--;
+    b->missed_ticks += (uint32_t)missed;
+    b->seq += (uint32_t)missed;
+    b->ticks += missed + 1;
+    b->next_us = tick_time(b, b->ticks);
     return mh_bracket_sample(b, now_us, out, cap);
 }
 
@@ -194,8 +225,9 @@ static int reconfigure(mh_bracket *b, uint16_t rate_hz, uint8_t range_code)
                 if (!done->online)
                     continue;
                 select_slot(b, done);
-                if (b->driver->configure(b->bus, done->address, b->rate_hz, b->range_code) != MH_OK)
-                    note_failure(b, done, MH_ENACK);
+                int back = b->driver->configure(b->bus, done->address, b->rate_hz, b->range_code);
+                if (back != MH_OK)
+                    note_failure(b, done, back); /* brought up with the old settings later */
             }
             return rc;
         }

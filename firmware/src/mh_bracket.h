@@ -9,6 +9,8 @@
 #include "mh_sensor.h"
 
 #define MH_MIN_RATE_HZ 25
+/* ATT carries at most 512 bytes in one attribute: the sensor-info record must fit. */
+#define MH_MAX_INFO 512
 #define MH_MAX_RATE_HZ 1000
 /* A sensor that failed this many reads in a row is tried again only every MH_RETRY_TICKS. */
 #define MH_FAILURES_BEFORE_BACKOFF 3
@@ -31,6 +33,7 @@ typedef struct mh_sensor_slot {
     char id[MH_MAX_ID + 1];  /* sent in the sensor info; "" means s<i> */
     /* kept by the bracket */
     bool online;             /* configured and answering */
+    bool fresh;              /* just configured: its first conversion is not ready this tick */
     uint8_t failures;        /* failed reads in a row */
     uint16_t retry_in;       /* ticks to wait before trying again */
     uint32_t errors;         /* failed reads since power-up */
@@ -57,17 +60,17 @@ typedef struct mh_bracket {
     float scale_ut;
     bool streaming;
     bool start_pending;        /* no frame delivered since power-up */
-    bool clock_started;
+    bool clock_started;        /* false: the next poll starts the tick clock */
     uint32_t seq;              /* of the next frame sampled */
+    uint32_t origin_us;        /* device time of tick 0 at the current rate */
+    uint64_t ticks;            /* ticks since origin_us */
     uint32_t next_us;          /* device time of the next tick */
-    uint32_t period_rem;       /* 1e6 mod rate, spread over the ticks */
-    uint32_t phase;
     uint32_t missed_ticks;     /* ticks the loop came too late for (lost frames) */
     uint32_t bus_recoveries;
 } mh_bracket;
 
 /* Check the configuration (1..32 sensors, no two that answer one address at once, rate and
- * range supported) and bring every sensor up. The number of sensors that answered, or MH_EARG
+ * range supported, a sensor-info record within MH_MAX_INFO) and bring every sensor up. The number of sensors that answered, or MH_EARG
  * for a configuration that cannot work. Sensors that did not answer are retried while
  * sampling. */
 int mh_bracket_begin(mh_bracket *b, uint16_t rate_hz, uint8_t range_code);
@@ -78,7 +81,8 @@ bool mh_bracket_rate_supported(const mh_bracket *b, uint16_t rate_hz);
 
 /* Call often with the device clock (µs, free-running, wrapping). When a tick is due, every
  * sensor is read; returns the frame's length in out when streaming, else 0. Ticks the loop
- * was too late for count as lost frames (the sequence number skips them). */
+ * was too late for count as lost frames (the sequence number skips them). The clock restarts
+ * at the first poll and after a rate change. */
 size_t mh_bracket_poll(mh_bracket *b, uint32_t now_us, uint8_t *out, size_t cap);
 
 /* The board layer handed the last frame to the radio. Until the first such frame, every

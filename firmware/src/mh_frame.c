@@ -45,6 +45,8 @@ size_t mh_frame_size(uint8_t n, mh_quat_kind quat_kind)
 static int16_t q14(float v)
 {
     float scaled = v * 16384.0f;
+    if (!(scaled == scaled))
+        return 0; /* NaN: callers send finite quaternions only */
     if (scaled >= 32767.0f)
         return 32767;
     if (scaled <= -32768.0f)

@@ -20,30 +20,24 @@ static const mh_range ranges[] = {
     {3, 1600.0f, 100.0f / 1711.0f},
 };
 
-/* The operating mode (X/Y and Z alike) and CTRL_REG1's rate bits for the slowest output rate
- * at least rate_hz. */
+/* The operating mode (X/Y and Z alike) and CTRL_REG1's rate bits for sampling at rate_hz. */
 static int rate_setting(uint16_t rate_hz, uint8_t *mode, uint8_t *rate_bits)
 {
-    /* DO codes 0..7: 0.625, 1.25, 2.5, 5, 10, 20, 40, 80 Hz (the integers are upper bounds) */
-    static const uint16_t slow[] = {0, 1, 2, 5, 10, 20, 40, 80};
-    static const struct { uint16_t hz; uint8_t mode; } fast[] = {
-        {155, MODE_UHP}, {300, MODE_HP}, {560, MODE_MP}, {1000, MODE_LP},
-    };
-    for (uint8_t code = 0; code < 8; code++) {
-        if (rate_hz <= slow[code]) {
-            *mode = MODE_UHP;
-            *rate_bits = (uint8_t)(code << 2);
-            return MH_OK;
-        }
+    /* DO codes 0..7: 0.625, 1.25, 2.5, 5, 10, 20, 40, 80 Hz (written as their integer parts),
+     * then FAST_ODR in UHP, HP, MP and LP mode */
+    static const uint16_t rates[] = {0, 1, 2, 5, 10, 20, 40, 80, 155, 300, 560, 1000};
+    static const uint8_t fast_mode[] = {MODE_UHP, MODE_HP, MODE_MP, MODE_LP};
+    int i = mh_pick_rate(rates, 12, rate_hz);
+    if (i < 0)
+        return MH_EARG;
+    if (i < 8) {
+        *mode = MODE_UHP;
+        *rate_bits = (uint8_t)(i << 2);
+    } else {
+        *mode = fast_mode[i - 8];
+        *rate_bits = FAST_ODR;
     }
-    for (unsigned i = 0; i < 4; i++) {
-        if (rate_hz <= fast[i].hz) {
-            *mode = fast[i].mode;
-            *rate_bits = FAST_ODR;
-            return MH_OK;
-        }
-    }
-    return MH_EARG;
+    return MH_OK;
 }
 
 static int lis3mdl_probe(const mh_i2c *bus, uint8_t address)

@@ -19,17 +19,15 @@ static const mh_range ranges[] = {
     {3, 1200.0f, 0.0479f},
 };
 
-/* M_ODR codes 3, 4, 5 = 25, 50, 100 Hz: the slowest at least as fast as the sampling. */
+/* M_ODR codes 3, 4, 5 = 25, 50, 100 Hz. */
 static int odr_code(uint16_t rate_hz, uint8_t *code)
 {
     static const uint16_t odr[] = {25, 50, 100};
-    for (uint8_t i = 0; i < 3; i++) {
-        if (rate_hz <= odr[i]) {
-            *code = (uint8_t)(3 + i);
-            return MH_OK;
-        }
-    }
-    return MH_EARG;
+    int i = mh_pick_rate(odr, 3, rate_hz);
+    if (i < 0)
+        return MH_EARG;
+    *code = (uint8_t)(3 + i);
+    return MH_OK;
 }
 
 static int lsm303d_probe(const mh_i2c *bus, uint8_t address)

@@ -7,3 +7,12 @@ const mh_range *mh_driver_range(const mh_driver *driver, uint8_t code)
             return &driver->ranges[i];
     return 0;
 }
+
+int mh_pick_rate(const uint16_t *rates_hz, int n, uint16_t rate_hz)
+{
+    uint32_t target = (uint32_t)rate_hz + (rate_hz + 3u) / 4u;
+    for (int i = 0; i < n; i++)
+        if (rates_hz[i] >= target)
+            return i;
+    return n > 0 && rates_hz[n - 1] >= rate_hz ? n - 1 : -1;
+}

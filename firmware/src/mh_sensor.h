@@ -19,11 +19,16 @@ typedef struct mh_driver {
     uint8_t read_bytes;      /* bytes on the bus for one reading, for the bus-time budget */
     /* MH_OK when the part at address answers with its identity. */
     int (*probe)(const mh_i2c *bus, uint8_t address);
-    /* Continuous conversion at an output rate of at least rate_hz, full scale range_code. */
+    /* Continuous conversion at the output rate mh_pick_rate chooses, full scale range_code. */
     int (*configure)(const mh_i2c *bus, uint8_t address, uint16_t rate_hz, uint8_t range_code);
     /* The latest x, y, z counts, in the part's axes. */
     int (*read)(const mh_i2c *bus, uint8_t address, int16_t xyz[3]);
 } mh_driver;
+
+/* Index of the output rate to use for sampling at rate_hz, among a part's rates (Hz,
+ * ascending): the slowest at least 1.25 × rate_hz, so every tick finds a fresh conversion
+ * even when the part's clock runs a little slow, else the fastest that keeps up; -1 if none. */
+int mh_pick_rate(const uint16_t *rates_hz, int n, uint16_t rate_hz);
 
 /* The range with this code, or NULL. */
 const mh_range *mh_driver_range(const mh_driver *driver, uint8_t code);

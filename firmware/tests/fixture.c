@@ -31,7 +31,18 @@ void fixture_wire(fixture *f, sim_kind kind, uint8_t n)
 int fixture_start(fixture *f, sim_kind kind, uint8_t n, uint16_t rate_hz, uint8_t range)
 {
     fixture_wire(f, kind, n);
-    return mh_bracket_begin(&f->bracket, rate_hz, range);
+    int up = mh_bracket_begin(&f->bracket, rate_hz, range);
+    fixture_warm(f);
+    return up;
+}
+
+void fixture_warm(fixture *f)
+{
+    uint8_t frame[MH_MAX_FRAME];
+    bool streaming = f->bracket.streaming;
+    f->bracket.streaming = false;
+    mh_bracket_sample(&f->bracket, 0, frame, sizeof frame);
+    f->bracket.streaming = streaming;
 }
 
 void fixture_fields(fixture *f, double base_ut)

@@ -19,7 +19,9 @@ enum { FIX_S0 = 10, FIX_S1 = 11, FIX_S2 = 12, FIX_S3 = 13, FIX_EN = 14 };
 
 /* Parts and slots wired, the bracket not yet begun. */
 void fixture_wire(fixture *f, sim_kind kind, uint8_t n);
-/* Wired and begun at rate and range; the number of sensors up. */
+/* One tick while not streaming: the parts' first conversions after bring-up. */
+void fixture_warm(fixture *f);
+/* Wired, begun at rate and range, and warmed up; the number of sensors up. */
 int fixture_start(fixture *f, sim_kind kind, uint8_t n, uint16_t rate_hz, uint8_t range);
 /* Give part i a field distinct from every other part's (µT). */
 void fixture_fields(fixture *f, double base_ut);

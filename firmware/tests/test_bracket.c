@@ -1,6 +1,7 @@
 /* The bracket on the simulated bus: wiring checks, one frame per tick with every sensor,
  * the scheduler's clock, and what happens when a sensor or the bus fails. */
 #include <math.h>
+#include <stdio.h>
 #include <string.h>
 
 #include "check.h"
@@ -50,6 +51,9 @@ static void plain_addressing_without_a_mux(void)
     fixture_fields(&fx, 30);
     uint8_t frame[MH_MAX_FRAME];
     fx.bracket.streaming = true;
+    /* the first tick after power-up: no conversion yet, so no reading rather than a stale one */
+    CHECK(mh_bracket_sample(&fx.bracket, 0, frame, sizeof frame) == 16 + 12 + 2);
+    CHECK(count_at(frame, 0, 0) == MH_NO_READING && count_at(frame, 1, 2) == MH_NO_READING);
     CHECK(mh_bracket_sample(&fx.bracket, 0, frame, sizeof frame) == 16 + 12 + 2);
     CHECK(reads_match(&fx, frame, 0) && reads_match(&fx, frame, 1) && fx.bus.conflicts == 0);
 }
@@ -74,7 +78,15 @@ static void refuses_wiring_that_cannot_work(void)
     CHECK(mh_bracket_begin(&fx.bracket, 100, 4) == MH_EARG);
     fixture_wire(&fx, SIM_LSM303D, 4);
     CHECK(mh_bracket_begin(&fx.bracket, 101, 0) == MH_EARG); /* the LSM303D's limit */
+    /* 32 sensors: ids of 14 bytes make a sensor-info record longer than one attribute */
+    fixture_wire(&fx, SIM_LIS3MDL, 32);
+    for (int i = 0; i < 32; i++)
+        snprintf(fx.slots[i].id, sizeof fx.slots[i].id, "sensor-%07d", i);
+    CHECK(mh_bracket_begin(&fx.bracket, 25, 0) == MH_EARG);
     CHECK(fx.bus.transactions == 0); /* refused before touching the bus */
+    for (int i = 0; i < 32; i++)
+        snprintf(fx.slots[i].id, sizeof fx.slots[i].id, "sensor-%06d", i); /* 13 bytes */
+    CHECK(mh_bracket_begin(&fx.bracket, 25, 0) == 32);
 }
 
 static void every_sensor_in_every_frame(void)
@@ -86,16 +98,16 @@ static void every_sensor_in_every_frame(void)
     CHECK(mh_bracket_sample(&fx.bracket, 123, frame, sizeof frame) == 0); /* not streaming */
     fx.bracket.streaming = true;
     CHECK(mh_bracket_sample(&fx.bracket, 456, frame, sizeof frame) == 16 + 48 + 2);
-    CHECK(seq_of(frame) == 1 && (frame[1] & MH_FLAG_STREAM_START));
+    CHECK(seq_of(frame) == 2 && (frame[1] & MH_FLAG_STREAM_START)); /* 0: warm-up, 1: unsent */
     for (int i = 0; i < 8; i++)
         CHECK(reads_match(&fx, frame, i));
     CHECK(count_at(frame, 5, 1) == -MH_SATURATED);
     /* not delivered (the radio's queue was full): the next frame still says stream start */
     CHECK(mh_bracket_sample(&fx.bracket, 789, frame, sizeof frame) > 0);
-    CHECK(seq_of(frame) == 2 && (frame[1] & MH_FLAG_STREAM_START));
+    CHECK(seq_of(frame) == 3 && (frame[1] & MH_FLAG_STREAM_START));
     mh_bracket_delivered(&fx.bracket);
     CHECK(mh_bracket_sample(&fx.bracket, 999, frame, sizeof frame) > 0);
-    CHECK(seq_of(frame) == 3 && !(frame[1] & MH_FLAG_STREAM_START));
+    CHECK(seq_of(frame) == 4 && !(frame[1] & MH_FLAG_STREAM_START));
 }
 
 /* All sensors are read in one burst: the bus time of a tick, counted by the simulated bus,
@@ -118,22 +130,53 @@ static void one_instant_within_the_bus_budget(void)
 
 static void scheduler_keeps_time(void)
 {
-    CHECK(fixture_start(&fx, SIM_LIS3MDL, 4, 300, 0) == 4);
+    CHECK(fixture_start(&fx, SIM_LIS3MDL, 4, 300, 0) == 4); /* the warm-up tick was seq 0 */
     fx.bracket.streaming = true;
     uint8_t frame[MH_MAX_FRAME];
     uint32_t start = 0xFFFF0000u; /* the device clock wraps during the test */
     CHECK(mh_bracket_poll(&fx.bracket, start, frame, sizeof frame) > 0);
     CHECK(mh_bracket_poll(&fx.bracket, start + 1000, frame, sizeof frame) == 0);
-    for (int tick = 1; tick <= 300; tick++) {
+    for (uint32_t tick = 1; tick <= 300; tick++) {
         uint32_t due = fx.bracket.next_us;
         CHECK(mh_bracket_poll(&fx.bracket, due - 1, frame, sizeof frame) == 0);
         CHECK(mh_bracket_poll(&fx.bracket, due, frame, sizeof frame) > 0);
-        CHECK(seq_of(frame) == (uint32_t)tick);
+        CHECK(seq_of(frame) == tick + 1);
     }
     CHECK(fx.bracket.next_us - start == 1000000u + 1000000u / 300); /* no drift: 301 ticks */
     uint32_t due = fx.bracket.next_us;
     CHECK(mh_bracket_poll(&fx.bracket, due + 2 * 3333 + 100, frame, sizeof frame) > 0);
-    CHECK(seq_of(frame) == 303 && fx.bracket.missed_ticks == 2); /* two ticks lost */
+    CHECK(seq_of(frame) == 304 && fx.bracket.missed_ticks == 2); /* two ticks lost */
+    CHECK(mh_bracket_poll(&fx.bracket, fx.bracket.next_us, frame, sizeof frame) > 0);
+    CHECK(seq_of(frame) == 305 && fx.bracket.missed_ticks == 2);
+}
+
+/* Ten periods late at 600 Hz (a period of 1666.67 µs): exactly ten ticks lost, and the next
+ * tick on time; a faster rate set while running starts its ticks afresh, losing none. */
+static void late_loops_and_rate_changes(void)
+{
+    CHECK(fixture_start(&fx, SIM_LIS3MDL, 4, 600, 0) == 4);
+    fx.bracket.streaming = true;
+    uint8_t frame[MH_MAX_FRAME], reply[8];
+    uint32_t t = 5000;
+    CHECK(mh_bracket_poll(&fx.bracket, t, frame, sizeof frame) > 0 && seq_of(frame) == 1);
+    for (int k = 0; k < 7; k++) /* a few ticks so the clock's fraction is not at zero */
+        CHECK(mh_bracket_poll(&fx.bracket, fx.bracket.next_us, frame, sizeof frame) > 0);
+    uint32_t due = fx.bracket.next_us;
+    CHECK(mh_bracket_poll(&fx.bracket, due + 16667 + 50, frame, sizeof frame) > 0);
+    CHECK(seq_of(frame) == 19 && fx.bracket.missed_ticks == 10);
+    CHECK(fx.bracket.next_us - due > 16667 && fx.bracket.next_us - due <= 16667 + 1667);
+    CHECK(mh_bracket_poll(&fx.bracket, fx.bracket.next_us, frame, sizeof frame) > 0);
+    CHECK(seq_of(frame) == 20 && fx.bracket.missed_ticks == 10);
+
+    CHECK(fixture_start(&fx, SIM_LIS3MDL, 4, 25, 0) == 4);
+    fx.bracket.streaming = true;
+    CHECK(mh_bracket_poll(&fx.bracket, 1000, frame, sizeof frame) > 0 && seq_of(frame) == 1);
+    CHECK(mh_bracket_command(&fx.bracket, (const uint8_t[]){0x03, 100, 0}, 3, reply, 8) == 4);
+    CHECK(reply[1] == MH_STATUS_OK);
+    CHECK(mh_bracket_poll(&fx.bracket, 11000, frame, sizeof frame) > 0 && seq_of(frame) == 2);
+    CHECK(mh_bracket_poll(&fx.bracket, 20999, frame, sizeof frame) == 0);
+    CHECK(mh_bracket_poll(&fx.bracket, 21000, frame, sizeof frame) > 0 && seq_of(frame) == 3);
+    CHECK(fx.bracket.missed_ticks == 0);
 }
 
 static void a_sensor_that_stops_answering(void)
@@ -159,7 +202,8 @@ static void a_sensor_that_stops_answering(void)
         CHECK(mh_bracket_sample(&fx.bracket, 0, frame, sizeof frame) > 0);
         ticks++;
     } while (count_at(frame, 2, 0) == MH_NO_READING && ticks < 100);
-    CHECK(ticks <= MH_RETRY_TICKS + 1 && tries > 0); /* backed off, then brought up again */
+    /* backed off, brought up again, one tick for its first conversion */
+    CHECK(ticks <= MH_RETRY_TICKS + 2 && tries > 0);
     CHECK(reads_match(&fx, frame, 2) && sim_part_continuous(&fx.parts[2]));
     CHECK(sim_part_odr_hz(&fx.parts[2]) >= 100 && fabs(sim_part_scale_ut(&fx.parts[2]) - 100.0 / 3421) < 1e-9);
 }
@@ -175,13 +219,18 @@ static void a_bus_error_in_the_middle_of_a_read(void)
     CHECK(reads_match(&fx, frame, 0) && reads_match(&fx, frame, 2) && reads_match(&fx, frame, 3));
     CHECK(count_at(frame, 1, 0) == MH_NO_READING && count_at(frame, 1, 2) == MH_NO_READING);
     CHECK(fx.bracket.bus_recoveries == 1);
+    /* next tick: configured afresh (it may have reset), the tick after: read again */
+    CHECK(mh_bracket_sample(&fx.bracket, 0, frame, sizeof frame) > 0);
+    CHECK(reads_match(&fx, frame, 0) && count_at(frame, 1, 0) == MH_NO_READING);
     CHECK(mh_bracket_sample(&fx.bracket, 0, frame, sizeof frame) > 0);
     for (int i = 0; i < 4; i++)
         CHECK(reads_match(&fx, frame, i));
     sim_bus_break(&fx.bus, 0, 0, true); /* a bus that stays stuck until recovered */
     CHECK(mh_bracket_sample(&fx.bracket, 0, frame, sizeof frame) > 0);
     CHECK(count_at(frame, 0, 0) == MH_NO_READING && fx.bus.recoveries >= 2);
-    CHECK(mh_bracket_sample(&fx.bracket, 0, frame, sizeof frame) > 0);
+    CHECK(reads_match(&fx, frame, 1) && reads_match(&fx, frame, 3));
+    for (int k = 0; k < 2; k++)
+        CHECK(mh_bracket_sample(&fx.bracket, 0, frame, sizeof frame) > 0);
     for (int i = 0; i < 4; i++)
         CHECK(reads_match(&fx, frame, i));
 }
@@ -202,6 +251,7 @@ static void quaternion_from_the_imu(void)
     fixture_wire(&fx, SIM_LIS3MDL, 4);
     fx.bracket.imu = &imu;
     CHECK(mh_bracket_begin(&fx.bracket, 100, 0) == 4);
+    fixture_warm(&fx);
     fx.bracket.streaming = true;
     uint8_t frame[MH_MAX_FRAME];
     CHECK(mh_bracket_sample(&fx.bracket, 0, frame, sizeof frame) == 16 + 24 + 8 + 2);
@@ -220,6 +270,7 @@ void run_bracket_tests(void)
     RUN(every_sensor_in_every_frame);
     RUN(one_instant_within_the_bus_budget);
     RUN(scheduler_keeps_time);
+    RUN(late_loops_and_rate_changes);
     RUN(a_sensor_that_stops_answering);
     RUN(a_bus_error_in_the_middle_of_a_read);
     RUN(quaternion_from_the_imu);

@@ -24,9 +24,9 @@ static void probes_tell_parts_apart(void)
     CHECK(mh_lis3mdl.probe(&i2c, 0x1C) == MH_ENACK);
 }
 
-/* Every rate from 25 Hz to the part's limit gives a continuous output at least that fast and
- * no faster than the next slower setting would allow; every range gives the datasheet's
- * sensitivity. */
+/* Every rate from 25 Hz to the part's limit gives a continuous output at the slowest rate at
+ * least 1.25 times as fast (so each tick finds a new conversion), or the part's fastest; every
+ * range gives the datasheet's sensitivity. */
 static void check_rates_and_ranges(const mh_driver *driver, sim_kind kind, const double *odrs,
                                    int n_odrs)
 {
@@ -36,12 +36,14 @@ static void check_rates_and_ranges(const mh_driver *driver, sim_kind kind, const
     sim_part_init(&part, kind, 0x1E, -1);
     sim_bus_add(&bus, &part);
     mh_i2c i2c = sim_bus_i2c(&bus);
+    double fastest = odrs[n_odrs - 1];
     for (uint16_t rate = 25; rate <= driver->max_rate_hz; rate++) {
         CHECK(driver->configure(&i2c, 0x1E, rate, 0) == MH_OK);
         double odr = sim_part_odr_hz(&part);
         CHECK(sim_part_continuous(&part) && odr >= rate && sim_part_modes_agree(&part));
+        CHECK(odr >= 1.25 * rate || odr == fastest);
         for (int i = 0; i < n_odrs; i++)
-            CHECK(!(odrs[i] >= rate && odrs[i] < odr)); /* the slowest setting that keeps up */
+            CHECK(!(odrs[i] >= 1.25 * rate && odrs[i] < odr)); /* none slower would do */
     }
     sim_part_init(&part, kind, 0x1E, -1);
     CHECK(driver->configure(&i2c, 0x1E, (uint16_t)(driver->max_rate_hz + 1), 0) == MH_EARG);

@@ -28,6 +28,7 @@ class FirmwareBracket(FakeBracket):
     def __init__(self, tool: VectorTool, address: str, n_sensors: int, rate_hz: int) -> None:
         super().__init__(address, "MagHand-FW", n_sensors=n_sensors, rate_hz=rate_hz)
         self.tool = tool
+        self.replies: list[bytes] = []  # what the firmware answered, in order
         assert tool.ask(f"bracket lis3mdl {n_sensors} {rate_hz} 0") == str(n_sensors)
 
     def read(self, uuid: str) -> bytearray:
@@ -40,6 +41,7 @@ class FirmwareBracket(FakeBracket):
             raise BleakError(f"{uuid} is not writable")
         self.commands.append(data)
         reply = bytes.fromhex(self.tool.ask("command " + data.hex()))
+        self.replies.append(reply)
         if reply[:2] == b"\x83\x00":
             self.rate_hz = struct.unpack_from("<H", reply, 2)[0]
         self._reply(reply)
@@ -96,7 +98,8 @@ def test_ble_glove_streams_and_configures_the_firmware(firmware: VectorTool) -> 
             np.testing.assert_allclose(frame.raw, by_seq[frame.seq], atol=scale / 2 + 1e-6)
         await glove.disconnect()
         assert bracket.commands[0] == b"\x01" and bracket.commands[-1] == b"\x02"
-        assert firmware.ask("sample 1 2 3") == ""  # STOP reached the firmware: nothing sent
+        assert bracket.replies[0] == b"\x81\x00" and bracket.replies[-1] == b"\x82\x00"
+        assert bracket.replies[-3][:2] == b"\x83\x03"  # 5000 Hz: not supported
         bracket.power_off()
 
     run(body())

@@ -208,6 +208,6 @@ def test_a_streaming_bracket_decodes_to_its_fields(firmware: VectorTool) -> None
             assert np.all(np.isnan(frame.raw[5]))
             want[5] = np.nan
         np.testing.assert_allclose(frame.raw, want, atol=scale / 2 + 1e-6)
-    assert got == list(range(got[0], got[0] + 40)) and got[0] == 1
+    assert got == list(range(got[0], got[0] + 40)) and got[0] == 2  # 0 warm-up, 1 unsent
     assert decoder.stats.lost == 0 and decoder.stats.frames == 40
     assert math.isclose(decoder.stats.received, 40)

@@ -67,12 +67,20 @@ static void i2c_recover(void *)
     // nine clocks by hand free a slave that holds SDA low, then a stop condition
     Wire.end();
     pinMode(PIN_WIRE_SCL, OUTPUT);
+    pinMode(PIN_WIRE_SDA, INPUT_PULLUP);
     for (int i = 0; i < 9; i++) {
         digitalWrite(PIN_WIRE_SCL, LOW);
         delayMicroseconds(5);
         digitalWrite(PIN_WIRE_SCL, HIGH);
         delayMicroseconds(5);
     }
+    pinMode(PIN_WIRE_SDA, OUTPUT); // STOP: SDA rises while SCL is high
+    digitalWrite(PIN_WIRE_SDA, LOW);
+    delayMicroseconds(5);
+    digitalWrite(PIN_WIRE_SCL, HIGH);
+    delayMicroseconds(5);
+    digitalWrite(PIN_WIRE_SDA, HIGH);
+    delayMicroseconds(5);
     Wire.begin();
     Wire.setClock(MH_I2C_HZ);
 }
@@ -84,10 +92,30 @@ static void gpio_write(void *, uint8_t pin, bool high)
 
 static const mh_i2c bus = {nullptr, i2c_write, i2c_write_read, i2c_recover};
 
+// ---- the device clock: TIMER2 counting µs on 32 bits ------------------------------------
+// (micros() of this core follows the 1024 Hz RTOS tick, or wraps every 67 s on the cycle
+// counter: neither is the protocol's free-running 32-bit µs clock)
+static void clock_begin()
+{
+    sd_clock_hfclk_request(); // the crystal, not the ±1.5 % RC oscillator, clocks the timer
+    NRF_TIMER2->TASKS_STOP = 1;
+    NRF_TIMER2->MODE = TIMER_MODE_MODE_Timer;
+    NRF_TIMER2->BITMODE = TIMER_BITMODE_BITMODE_32Bit;
+    NRF_TIMER2->PRESCALER = 4; // 16 MHz / 2^4 = 1 MHz
+    NRF_TIMER2->TASKS_CLEAR = 1;
+    NRF_TIMER2->TASKS_START = 1;
+}
+
+static uint32_t clock_us()
+{
+    NRF_TIMER2->TASKS_CAPTURE[0] = 1;
+    return NRF_TIMER2->CC[0];
+}
+
 // ---- GATT ------------------------------------------------------------------------------
 static void refresh_info()
 {
-    uint8_t info[7 + 9 * 16 + MH_MAX_SENSORS * (1 + MH_MAX_ID)];
+    uint8_t info[MH_MAX_INFO];
     size_t n = mh_bracket_info(&bracket, info, sizeof info);
     info_chr.write(info, (uint16_t)n);
 }
@@ -134,8 +162,10 @@ static void on_disconnect(uint16_t, uint8_t)
 
 static void start_ble()
 {
-    Bluefruit.configPrphBandwidth(BANDWIDTH_MAX);
+    // MTU 247 (a 226-byte frame in one notification), 7.5 ms events, 16 queued notifications
+    Bluefruit.configPrphConn(247, 6, 16, 2);
     Bluefruit.begin();
+    Bluefruit.Periph.setConnInterval(6, 12); // 7.5–15 ms: several frames per interval
     snprintf(serial, sizeof serial, "%08lx", (unsigned long)NRF_FICR->DEVICEID[0]);
     char name[24];
     snprintf(name, sizeof name, "MagHand-%s", serial);
@@ -161,7 +191,7 @@ static void start_ble()
     control_chr.begin();
     info_chr.setProperties(CHR_PROPS_READ);
     info_chr.setPermission(SECMODE_OPEN, SECMODE_NO_ACCESS);
-    info_chr.setMaxLen(7 + 9 * 16 + MH_MAX_SENSORS * (1 + MH_MAX_ID));
+    info_chr.setMaxLen(MH_MAX_INFO); // ATT's limit; mh_bracket_begin checked the record fits
     info_chr.begin();
     refresh_info();
 
@@ -172,6 +202,15 @@ static void start_ble()
     Bluefruit.Advertising.setInterval(32, 244); // 20 ms fast, then 152.5 ms
     Bluefruit.Advertising.setFastTimeout(30);
     Bluefruit.Advertising.start(0);
+}
+
+static void fail_forever()
+{
+    pinMode(LED_BUILTIN, OUTPUT);
+    for (;;) {
+        digitalWrite(LED_BUILTIN, !digitalRead(LED_BUILTIN));
+        delay(100);
+    }
 }
 
 void setup()
@@ -195,16 +234,34 @@ void setup()
     bracket.n = (uint8_t)N_SENSORS;
     bracket.bus_hz = MH_I2C_HZ;
     bracket.imu = nullptr; // an IMU board would supply mh_imu here
-    mh_bracket_begin(&bracket, MH_DEFAULT_RATE_HZ, MH_DEFAULT_RANGE);
+    if (mh_bracket_begin(&bracket, MH_DEFAULT_RATE_HZ, MH_DEFAULT_RANGE) < 0)
+        fail_forever(); // board_config.h describes a bracket that cannot work
     start_ble();
+    clock_begin();
+    // watchdog: a bus that hangs the Wire driver reboots the bracket (2 s); the reboot shows
+    // on the server as a stream start
+    NRF_WDT->CONFIG = WDT_CONFIG_SLEEP_Msk;
+    NRF_WDT->CRV = 2 * 32768;
+    NRF_WDT->RREN = 1;
+    NRF_WDT->TASKS_START = 1;
+}
+
+// Whether a frame of n bytes travels in one notification on the current link: Bluefruit would
+// split a longer one into MTU-sized pieces, which no receiver can decode.
+static bool fits_link(size_t n)
+{
+    BLEConnection *c = Bluefruit.Connection(Bluefruit.connHandle());
+    return c != nullptr && c->getMtu() >= n + 3;
 }
 
 void loop()
 {
+    NRF_WDT->RR[0] = WDT_RR_RR_Reload;
     serve_command();
     uint8_t frame[MH_MAX_FRAME];
-    size_t n = mh_bracket_poll(&bracket, micros(), frame, sizeof frame);
-    // a full queue drops the frame: a gap in the sequence, not a stall
-    if (n > 0 && Bluefruit.connected() && data_chr.notify(frame, (uint16_t)n))
+    size_t n = mh_bracket_poll(&bracket, clock_us(), frame, sizeof frame);
+    // notify() waits (up to 100 ms) while its queue is full: ticks missed meanwhile are lost
+    // frames, a gap in the sequence the server counts
+    if (n > 0 && Bluefruit.connected() && fits_link(n) && data_chr.notify(frame, (uint16_t)n))
         mh_bracket_delivered(&bracket);
 }
