@@ -72,6 +72,9 @@ SCENARIOS = [
     Scenario("1/4-turning", 4, ["index"], "turning", False, 4.0),
     Scenario("1/4-harder", 4, ["index"], "still", False, 3.0, harder=True),
     Scenario("4/8-harder", 8, FOUR, "still", False, 5.0, "session", harder=True),
+    # issue 14: spread, hyperextension (MCPs to −30°, the little finger to −45°), a flexion
+    # while abducted, a fist; its target is for the whole session offline
+    Scenario("4/8-clinical", 8, FOUR, "still", False, 2.5, "clinical"),
 ]
 
 

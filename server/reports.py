@@ -59,6 +59,9 @@ def _joint_range(series: FloatArray, joint: str) -> dict[str, Any]:
     finite = series[np.isfinite(series)]
     low, high = (float(finite.min()), float(finite.max())) if finite.size else (np.nan, np.nan)
     entry: dict[str, Any] = {"min": _number(low), "max": _number(high), "arc": _number(high - low)}
+    if joint in FLEXION_JOINTS:  # extension is negative: past straight is hyperextension
+        entry["hyperextension"] = _number(max(0.0, -low))
+        entry["extension_deficit"] = _number(max(0.0, low))
     normal = JOINT_NORMALS.get(joint)
     entry["normal"] = None if normal is None else {
         "extension": normal.extension, "flexion": normal.flexion, "arc": normal.arc,
@@ -73,7 +76,7 @@ def _tam(joints: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
         return {"value": None, "flexion": None, "extension_deficit": None, "normal": TAM_NORMAL,
                 "percent_of_normal": None, "grade": None, "source": ASSH}
     flexion = sum(float(e["max"]) for e in entries)
-    deficit = sum(max(0.0, float(e["min"])) for e in entries)  # hyperextension is no deficit
+    deficit = sum(float(e["extension_deficit"]) for e in entries)  # hyperextension is none
     value = flexion - deficit
     return {"value": round(value, 2), "flexion": round(flexion, 2),
             "extension_deficit": round(deficit, 2), "normal": TAM_NORMAL,

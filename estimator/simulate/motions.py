@@ -87,26 +87,68 @@ def session(rate: float, duration: float | None = None) -> Motion:
     return Motion(t, np.concatenate([first.states, second.states]))
 
 
-def spread(rate: float, duration: float | None = None) -> Motion:
-    """Fingers spread apart (ab/adduction: index +15°, middle +3°, ring −10°, pinky −18°) and
-    close again, twice, with straight fingers."""
+def spread(rate: float, duration: float | None = None,
+           angles_deg: tuple[float, float, float, float] = (15.0, 3.0, -10.0, -18.0)) -> Motion:
+    """Fingers spread apart (ab/adduction per finger, default index +15°, middle +3°, ring −10°,
+    pinky −18°) and close again, twice, with straight fingers."""
     t = _times(duration or 8.0, rate)
     half = t[-1] / 2.0 if t.size > 1 else 1.0
     bump = _ramp(t, 0.05 * half, 0.9 * half) + _ramp(t, 1.05 * half, 0.9 * half)
     x = np.zeros((t.size, 4, 3))
-    x[:, :, 2] = np.radians([15.0, 3.0, -10.0, -18.0])[None, :] * bump[:, None]
+    x[:, :, 2] = np.radians(angles_deg)[None, :] * bump[:, None]
     return Motion(t, x)
+
+
+def _in_turn(parts: list[Motion], rate: float) -> Motion:
+    """The motions one after another, on one clock."""
+    t = [parts[0].t]
+    for part in parts[1:]:
+        t.append(t[-1][-1] + 1.0 / rate + part.t)
+    return Motion(np.concatenate(t), np.concatenate([p.states for p in parts]))
 
 
 def therapy(rate: float, duration: float | None = None) -> Motion:
     """What the simulated glove does in a live session: each finger in turn, a fist twice, then
     the fingers spread twice (about 40 s)."""
     total = duration or 40.0
-    parts = [individual(rate, total * 0.55), fist(rate, total * 0.25), spread(rate, total * 0.2)]
-    t = [parts[0].t]
-    for part in parts[1:]:
-        t.append(t[-1][-1] + 1.0 / rate + part.t)
-    return Motion(np.concatenate(t), np.concatenate([p.states for p in parts]))
+    return _in_turn([individual(rate, total * 0.55), fist(rate, total * 0.25),
+                     spread(rate, total * 0.2)], rate)
+
+
+def hyperextension(rate: float, duration: float | None = None) -> Motion:
+    """Past straight (extension is negative): every MCP to −30° with the PIPs to −8°, back, then
+    the little finger alone to −45° (the Beighton test's) and back (about 10 s)."""
+    t = _times(duration or 10.0, rate)
+    span = t[-1] if t.size > 1 else 1.0
+    together = _ramp(t, 0.05 * span, 0.45 * span)
+    alone = _ramp(t, 0.55 * span, 0.4 * span)
+    x = np.zeros((t.size, 4, 3))
+    x[:, :, 0] = np.radians(-30) * together[:, None]
+    x[:, :, 1] = np.radians(-8) * together[:, None]
+    x[:, 3, 0] += np.radians(-45) * alone
+    return Motion(t, x)
+
+
+def abducted_flexion(rate: float, duration: float | None = None) -> Motion:
+    """The index abducted 18° flexes (MCP 60°, PIP 45°) and returns, the others still (6 s)."""
+    t = _times(duration or 6.0, rate)
+    span = t[-1] if t.size > 1 else 1.0
+    x = np.zeros((t.size, 4, 3))
+    x[:, 0, 2] = np.radians(18) * _ramp(t, 0.0, span)
+    flex = _ramp(t, 0.25 * span, 0.5 * span)
+    x[:, 0, 0] = np.radians(60) * flex
+    x[:, 0, 1] = np.radians(45) * flex
+    return Motion(t, x)
+
+
+def clinical(rate: float, duration: float | None = None) -> Motion:
+    """A clinical range-of-motion session (issue 14): a wide spread (index +22°, pinky −26°),
+    hyperextension of every MCP and of the little finger alone, a flexion while abducted, a
+    fist (about 30 s)."""
+    total = duration or 30.0
+    wide = spread(rate, total * 0.2, (22.0, 4.0, -14.0, -26.0))
+    return _in_turn([wide, hyperextension(rate, total * 0.35),
+                     abducted_flexion(rate, total * 0.2), fist(rate, total * 0.25)], rate)
 
 
 def gesture(rate: float, duration: float | None = None) -> Motion:
@@ -192,6 +234,9 @@ MOTIONS: dict[str, Callable[[float, float | None], Motion]] = {
     "still": still,
     "spread": spread,
     "therapy": therapy,
+    "hyperextension": hyperextension,
+    "abducted_flexion": abducted_flexion,
+    "clinical": clinical,
 }
 
 

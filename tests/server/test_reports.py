@@ -49,6 +49,8 @@ def test_known_extremes_arc_and_tam() -> None:
     mcp = index["joints"]["mcp"]
     assert mcp["min"] == pytest.approx(-10.0, abs=0.05) and mcp["max"] == pytest.approx(85.0, abs=0.05)
     assert mcp["arc"] == pytest.approx(95.0, abs=0.1)
+    assert mcp["hyperextension"] == pytest.approx(10.0, abs=0.05) and mcp["extension_deficit"] == 0
+    assert "hyperextension" not in index["joints"]["abd"]  # ab/adduction has no straight
     assert index["joints"]["pip"]["arc"] == pytest.approx(100.0, abs=0.1)
     assert index["joints"]["dip"]["max"] == pytest.approx(200.0 / 3.0, abs=0.05)
     assert index["joints"]["abd"]["arc"] == pytest.approx(25.0, abs=0.05)
@@ -65,6 +67,8 @@ def test_extension_deficits_are_subtracted() -> None:
     report = session_report(session(pip=(15.0, 90.0)))  # the PIP never straightens
     tam = report["fingers"]["ring"]["tam"]
     deficit = 15.0 + 10.0  # PIP 15°, DIP 2/3 · 15°
+    pip = report["fingers"]["ring"]["joints"]["pip"]
+    assert pip["extension_deficit"] == pytest.approx(15.0, abs=0.05) and pip["hyperextension"] == 0
     assert tam["extension_deficit"] == pytest.approx(deficit, abs=0.1)
     assert tam["value"] == pytest.approx(85.0 + 90.0 + 60.0 - deficit, abs=0.1)
     assert tam["grade"] == "good"  # 210 / 260 = 80.8 %

@@ -7,6 +7,13 @@ import { pointsPlot } from "./plot.js";
 const EXPORTS = [["csv", "CSV"], ["json", "JSON"], ["bvh", "BVH"], ["c3d", "C3D"], ["fhir", "FHIR"]];
 const JOINTS = ["mcp", "pip", "dip"];
 
+// What the joint lacks of straight, or how far it goes past it (extension is negative).
+function straightness(joint) {
+  if (joint.hyperextension > 0) return `hyperextends ${fmt(joint.hyperextension)}°`;
+  if (joint.extension_deficit > 0) return `extension deficit ${fmt(joint.extension_deficit)}°`;
+  return joint.min === null ? "" : "reaches straight";
+}
+
 function romBar(joint) {
   const n = joint.normal;
   const lo = -60, hi = 120, pc = (v) => `${(100 * (Math.min(Math.max(v, lo), hi) - lo)) / (hi - lo)}%`;
@@ -24,6 +31,7 @@ export async function reportPage(sessionId) {
   for (const [f, fr] of Object.entries(rep.fingers)) {
     const rows = Object.entries(fr.joints).filter(([j]) => j !== "abd").map(([j, jt]) => h("tr", { "data-rom": `${f}.${j}` },
       h("th", {}, j.toUpperCase()), h("td", {}, `${fmt(jt.min)}° to ${fmt(jt.max)}°`), h("td", {}, `arc ${fmt(jt.arc)}°`),
+      h("td", { class: "straight" }, straightness(jt)),
       h("td", {}, romBar(jt)), h("td", { class: "muted" }, jt.normal ? `normal ${jt.normal.extension}° to ${jt.normal.flexion}°` : "")));
     const tam = fr.tam;
     body.push(h("section", { class: "card" }, h("h2", {}, `${f} finger`), h("table", {}, rows),
