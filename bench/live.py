@@ -1,6 +1,6 @@
 """Latency and error of the live (streaming) estimator, next to the offline pipeline.
 
-    .venv/bin/python bench/live.py [--seeds 0] [--seconds 30] [--no-samples]
+    .venv/bin/python bench/live.py [--seeds 0] [--seconds 30] [--no-samples] [--cases 4/8-clinical]
 
 Simulated gloves with issue 3's imperfections (bench/pipeline.py: iron from a figure-eight, a
 self-calibration fit from a fitting gesture) for K/N = 4/8, 4/4 and 1/4 (the latter turning,
@@ -137,9 +137,10 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
     parser.add_argument("--seconds", type=float, default=30.0, help="simulated test length")
     parser.add_argument("--no-samples", action="store_true", help="skip ../shared/data")
+    parser.add_argument("--cases", nargs="+", default=["4/8-still", "4/4-still", "1/4-turning-imu"],
+                        help="bench/pipeline.py scenarios to simulate (e.g. 4/8-clinical)")
     args = parser.parse_args()
-    cases = [simulated(name, seed, args.seconds) for name in
-             ("4/8-still", "4/4-still", "1/4-turning-imu") for seed in args.seeds]
+    cases = [simulated(name, seed, args.seconds) for name in args.cases for seed in args.seeds]
     if not args.no_samples:
         cases += [sample(SAMPLES / n) for n in ("sample-real4x8", "sample-real1")
                   if (SAMPLES / n).is_dir()]
