@@ -63,7 +63,7 @@ static bool reached(uint32_t t, uint32_t due)
 static int bring_up(mh_bracket *b, mh_sensor_slot *s)
 {
     select_slot(b, s);
-    int rc = b->driver->probe(b->bus, s->address);
+    int rc = mh_driver_probe(b->driver, b->bus, s->address);
     if (rc == MH_OK)
         rc = b->driver->configure(b->bus, s->address, b->rate_hz, b->range_code);
     s->online = rc == MH_OK;
@@ -84,6 +84,24 @@ static void note_failure(mh_bracket *b, mh_sensor_slot *s, int rc)
     }
 }
 
+/* Bytes of a sensor id as sent: up to MH_MAX_ID, stopping at the terminator. */
+static uint8_t id_length(const char *id)
+{
+    uint8_t len = 0;
+    while (len < MH_MAX_ID && id[len] != '\0')
+        len++;
+    return len;
+}
+
+/* Bytes of the sensor-info record. */
+static size_t info_size(const mh_bracket *b)
+{
+    size_t size = 7u + 9u * b->driver->n_ranges;
+    for (uint8_t i = 0; i < b->n; i++)
+        size += 1u + id_length(b->sensors[i].id);
+    return size;
+}
+
 int mh_bracket_begin(mh_bracket *b, uint16_t rate_hz, uint8_t range_code)
 {
     if (!config_valid(b) || !mh_bracket_rate_supported(b, rate_hz))
@@ -91,15 +109,13 @@ int mh_bracket_begin(mh_bracket *b, uint16_t rate_hz, uint8_t range_code)
     const mh_range *range = mh_driver_range(b->driver, range_code);
     if (range == 0)
         return MH_EARG;
-    uint8_t info[MH_MAX_INFO];
-    set_period(b, rate_hz);
-    if (mh_bracket_info(b, info, sizeof info) == 0)
+    if (info_size(b) > MH_MAX_INFO)
         return MH_EARG; /* more sensor ids than one attribute can carry */
+    set_period(b, rate_hz);
     b->range_code = range_code;
     b->scale_ut = range->scale_ut;
     b->streaming = false;
     b->start_pending = true;
-    b->clock_started = false;
     b->seq = 0;
     b->missed_ticks = b->bus_recoveries = 0;
     int online = 0;
@@ -140,7 +156,7 @@ static void read_slot(mh_bracket *b, mh_sensor_slot *s, int16_t xyz[3])
     }
     int16_t got[3];
     select_slot(b, s);
-    int rc = b->driver->read(b->bus, s->address, got);
+    int rc = mh_driver_read(b->driver, b->bus, s->address, got);
     if (rc != MH_OK) {
         note_failure(b, s, rc); /* partial data from a broken read is never used */
         return;
@@ -204,8 +220,12 @@ size_t mh_bracket_poll(mh_bracket *b, uint32_t now_us, uint8_t *out, size_t cap)
     b->missed_ticks += (uint32_t)missed;
     b->seq += (uint32_t)missed;
     b->ticks += missed + 1;
-    b->next_us = tick_time(b, b->ticks);
     return mh_bracket_sample(b, now_us, out, cap);
+}
+
+uint32_t mh_bracket_next_us(const mh_bracket *b)
+{
+    return tick_time(b, b->ticks);
 }
 
 /* Apply rate and range to every online sensor; on a failure put back the old settings on the
@@ -293,13 +313,7 @@ size_t mh_bracket_command(mh_bracket *b, const uint8_t *cmd, size_t n, uint8_t *
 
 size_t mh_bracket_info(const mh_bracket *b, uint8_t *out, size_t cap)
 {
-    size_t size = 7u + 9u * b->driver->n_ranges;
-    for (uint8_t i = 0; i < b->n; i++) {
-        size_t len = 0;
-        while (len < MH_MAX_ID && b->sensors[i].id[len] != '\0')
-            len++;
-        size += 1 + len;
-    }
+    size_t size = info_size(b);
     if (size > cap)
         return 0;
     uint8_t *p = out;
@@ -316,9 +330,7 @@ size_t mh_bracket_info(const mh_bracket *b, uint8_t *out, size_t cap)
     }
     for (uint8_t i = 0; i < b->n; i++) {
         const char *id = b->sensors[i].id;
-        uint8_t len = 0;
-        while (len < MH_MAX_ID && id[len] != '\0')
-            len++;
+        uint8_t len = id_length(id);
         *p++ = len;
         for (uint8_t k = 0; k < len; k++)
             *p++ = (uint8_t)id[k];

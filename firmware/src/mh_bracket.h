@@ -64,7 +64,6 @@ typedef struct mh_bracket {
     uint32_t seq;              /* of the next frame sampled */
     uint32_t origin_us;        /* device time of tick 0 at the current rate */
     uint64_t ticks;            /* ticks since origin_us */
-    uint32_t next_us;          /* device time of the next tick */
     uint32_t missed_ticks;     /* ticks the loop came too late for (lost frames) */
     uint32_t bus_recoveries;
 } mh_bracket;
@@ -89,6 +88,9 @@ size_t mh_bracket_poll(mh_bracket *b, uint32_t now_us, uint8_t *out, size_t cap)
  * frame carries the stream-start flag: a receiver must see it once after a power-up, or it
  * would take the restarted sequence numbers for late frames. */
 void mh_bracket_delivered(mh_bracket *b);
+
+/* Device time the next tick is due (meaningful once a poll has started the clock). */
+uint32_t mh_bracket_next_us(const mh_bracket *b);
 
 /* Read every sensor now, stamped t_us, and pack the frame (the body of a tick). */
 size_t mh_bracket_sample(mh_bracket *b, uint32_t t_us, uint8_t *out, size_t cap);

@@ -1,11 +1,5 @@
 #include "mh_i2c.h"
 
-int mh_i2c_write_reg(const mh_i2c *bus, uint8_t address, uint8_t reg, uint8_t value)
-{
-    const uint8_t data[2] = {reg, value};
-    return bus->write(bus->ctx, address, data, 2);
-}
-
 int mh_i2c_read_reg(const mh_i2c *bus, uint8_t address, uint8_t reg, uint8_t *value)
 {
     return bus->write_read(bus->ctx, address, &reg, 1, value, 1);

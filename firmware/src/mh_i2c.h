@@ -32,8 +32,6 @@ typedef struct mh_gpio {
     void (*write)(void *ctx, uint8_t pin, bool high);
 } mh_gpio;
 
-/* Write one register (sub-address reg, value). */
-int mh_i2c_write_reg(const mh_i2c *bus, uint8_t address, uint8_t reg, uint8_t value);
 /* Read one register into *value. */
 int mh_i2c_read_reg(const mh_i2c *bus, uint8_t address, uint8_t reg, uint8_t *value);
 

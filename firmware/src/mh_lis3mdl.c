@@ -40,11 +40,6 @@ static int rate_setting(uint16_t rate_hz, uint8_t *mode, uint8_t *rate_bits)
     return MH_OK;
 }
 
-static int lis3mdl_probe(const mh_i2c *bus, uint8_t address)
-{
-    return mh_i2c_check_id(bus, address, WHO_AM_I, WHO_AM_I_VALUE);
-}
-
 static int lis3mdl_configure(const mh_i2c *bus, uint8_t address, uint16_t rate_hz,
                               uint8_t range_code)
 {
@@ -62,18 +57,14 @@ static int lis3mdl_configure(const mh_i2c *bus, uint8_t address, uint16_t rate_h
     return mh_i2c_write_regs(bus, address, writes, sizeof writes / sizeof writes[0]);
 }
 
-static int lis3mdl_read(const mh_i2c *bus, uint8_t address, int16_t xyz[3])
-{
-    return mh_i2c_read_xyz(bus, address, OUT_X_L | AUTO_INCREMENT, xyz);
-}
-
 const mh_driver mh_lis3mdl = {
     .name = "LIS3MDL",
     .ranges = ranges,
     .n_ranges = 4,
     .max_rate_hz = 1000,
     .read_bytes = 9,
-    .probe = lis3mdl_probe,
+    .id_reg = WHO_AM_I,
+    .id_value = WHO_AM_I_VALUE,
+    .out_reg = OUT_X_L | AUTO_INCREMENT,
     .configure = lis3mdl_configure,
-    .read = lis3mdl_read,
 };

@@ -30,11 +30,6 @@ static int odr_code(uint16_t rate_hz, uint8_t *code)
     return MH_OK;
 }
 
-static int lsm303d_probe(const mh_i2c *bus, uint8_t address)
-{
-    return mh_i2c_check_id(bus, address, WHO_AM_I, WHO_AM_I_VALUE);
-}
-
 static int lsm303d_configure(const mh_i2c *bus, uint8_t address, uint16_t rate_hz,
                               uint8_t range_code)
 {
@@ -50,18 +45,14 @@ static int lsm303d_configure(const mh_i2c *bus, uint8_t address, uint16_t rate_h
     return mh_i2c_write_regs(bus, address, writes, sizeof writes / sizeof writes[0]);
 }
 
-static int lsm303d_read(const mh_i2c *bus, uint8_t address, int16_t xyz[3])
-{
-    return mh_i2c_read_xyz(bus, address, OUT_X_L_M | AUTO_INCREMENT, xyz);
-}
-
 const mh_driver mh_lsm303d = {
     .name = "LSM303D",
     .ranges = ranges,
     .n_ranges = 4,
     .max_rate_hz = 100,
     .read_bytes = 9,
-    .probe = lsm303d_probe,
+    .id_reg = WHO_AM_I,
+    .id_value = WHO_AM_I_VALUE,
+    .out_reg = OUT_X_L_M | AUTO_INCREMENT,
     .configure = lsm303d_configure,
-    .read = lsm303d_read,
 };

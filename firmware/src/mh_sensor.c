@@ -1,5 +1,15 @@
 #include "mh_sensor.h"
 
+int mh_driver_probe(const mh_driver *driver, const mh_i2c *bus, uint8_t address)
+{
+    return mh_i2c_check_id(bus, address, driver->id_reg, driver->id_value);
+}
+
+int mh_driver_read(const mh_driver *driver, const mh_i2c *bus, uint8_t address, int16_t xyz[3])
+{
+    return mh_i2c_read_xyz(bus, address, driver->out_reg, xyz);
+}
+
 const mh_range *mh_driver_range(const mh_driver *driver, uint8_t code)
 {
     for (uint8_t i = 0; i < driver->n_ranges; i++)

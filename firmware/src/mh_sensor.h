@@ -1,5 +1,7 @@
-/* A magnetometer driver: its ranges, its fastest data rate, and three operations on one part
- * at one address. The bracket selects the part's mux channel before calling any of them. */
+/* A magnetometer driver: its ranges, its fastest data rate, where its identity and output
+ * registers are, and how to configure it. Probing and reading work alike on every part
+ * (mh_driver_probe, mh_driver_read). The bracket selects the part's mux channel before
+ * calling any of them. */
 #ifndef MH_SENSOR_H
 #define MH_SENSOR_H
 
@@ -17,13 +19,16 @@ typedef struct mh_driver {
     uint8_t n_ranges;
     uint16_t max_rate_hz;    /* the part's fastest output data rate */
     uint8_t read_bytes;      /* bytes on the bus for one reading, for the bus-time budget */
-    /* MH_OK when the part at address answers with its identity. */
-    int (*probe)(const mh_i2c *bus, uint8_t address);
+    uint8_t id_reg, id_value; /* WHO_AM_I register and what it holds */
+    uint8_t out_reg;         /* first output register (x low byte), with auto-increment */
     /* Continuous conversion at the output rate mh_pick_rate chooses, full scale range_code. */
     int (*configure)(const mh_i2c *bus, uint8_t address, uint16_t rate_hz, uint8_t range_code);
-    /* The latest x, y, z counts, in the part's axes. */
-    int (*read)(const mh_i2c *bus, uint8_t address, int16_t xyz[3]);
 } mh_driver;
+
+/* MH_OK when the part at address answers with this driver's identity. */
+int mh_driver_probe(const mh_driver *driver, const mh_i2c *bus, uint8_t address);
+/* The latest x, y, z counts, in the part's axes. */
+int mh_driver_read(const mh_driver *driver, const mh_i2c *bus, uint8_t address, int16_t xyz[3]);
 
 /* Index of the output rate to use for sampling at rate_hz, among a part's rates (Hz,
  * ascending): the slowest at least 1.25 × rate_hz, so every tick finds a fresh conversion

@@ -137,16 +137,16 @@ static void scheduler_keeps_time(void)
     CHECK(mh_bracket_poll(&fx.bracket, start, frame, sizeof frame) > 0);
     CHECK(mh_bracket_poll(&fx.bracket, start + 1000, frame, sizeof frame) == 0);
     for (uint32_t tick = 1; tick <= 300; tick++) {
-        uint32_t due = fx.bracket.next_us;
+        uint32_t due = mh_bracket_next_us(&fx.bracket);
         CHECK(mh_bracket_poll(&fx.bracket, due - 1, frame, sizeof frame) == 0);
         CHECK(mh_bracket_poll(&fx.bracket, due, frame, sizeof frame) > 0);
         CHECK(seq_of(frame) == tick + 1);
     }
-    CHECK(fx.bracket.next_us - start == 1000000u + 1000000u / 300); /* no drift: 301 ticks */
-    uint32_t due = fx.bracket.next_us;
+    CHECK(mh_bracket_next_us(&fx.bracket) - start == 1000000u + 1000000u / 300); /* no drift: 301 ticks */
+    uint32_t due = mh_bracket_next_us(&fx.bracket);
     CHECK(mh_bracket_poll(&fx.bracket, due + 2 * 3333 + 100, frame, sizeof frame) > 0);
     CHECK(seq_of(frame) == 304 && fx.bracket.missed_ticks == 2); /* two ticks lost */
-    CHECK(mh_bracket_poll(&fx.bracket, fx.bracket.next_us, frame, sizeof frame) > 0);
+    CHECK(mh_bracket_poll(&fx.bracket, mh_bracket_next_us(&fx.bracket), frame, sizeof frame) > 0);
     CHECK(seq_of(frame) == 305 && fx.bracket.missed_ticks == 2);
 }
 
@@ -160,12 +160,12 @@ static void late_loops_and_rate_changes(void)
     uint32_t t = 5000;
     CHECK(mh_bracket_poll(&fx.bracket, t, frame, sizeof frame) > 0 && seq_of(frame) == 1);
     for (int k = 0; k < 7; k++) /* a few ticks so the clock's fraction is not at zero */
-        CHECK(mh_bracket_poll(&fx.bracket, fx.bracket.next_us, frame, sizeof frame) > 0);
-    uint32_t due = fx.bracket.next_us;
+        CHECK(mh_bracket_poll(&fx.bracket, mh_bracket_next_us(&fx.bracket), frame, sizeof frame) > 0);
+    uint32_t due = mh_bracket_next_us(&fx.bracket);
     CHECK(mh_bracket_poll(&fx.bracket, due + 16667 + 50, frame, sizeof frame) > 0);
     CHECK(seq_of(frame) == 19 && fx.bracket.missed_ticks == 10);
-    CHECK(fx.bracket.next_us - due > 16667 && fx.bracket.next_us - due <= 16667 + 1667);
-    CHECK(mh_bracket_poll(&fx.bracket, fx.bracket.next_us, frame, sizeof frame) > 0);
+    CHECK(mh_bracket_next_us(&fx.bracket) - due > 16667 && mh_bracket_next_us(&fx.bracket) - due <= 16667 + 1667);
+    CHECK(mh_bracket_poll(&fx.bracket, mh_bracket_next_us(&fx.bracket), frame, sizeof frame) > 0);
     CHECK(seq_of(frame) == 20 && fx.bracket.missed_ticks == 10);
 
     CHECK(fixture_start(&fx, SIM_LIS3MDL, 4, 25, 0) == 4);

@@ -17,11 +17,11 @@ static void probes_tell_parts_apart(void)
     sim_bus_add(&bus, &lsm);
     sim_bus_add(&bus, &lis);
     mh_i2c i2c = sim_bus_i2c(&bus);
-    CHECK(mh_lsm303d.probe(&i2c, 0x1D) == MH_OK);
-    CHECK(mh_lis3mdl.probe(&i2c, 0x1E) == MH_OK);
-    CHECK(mh_lsm303d.probe(&i2c, 0x1E) == MH_EDEVICE);
-    CHECK(mh_lis3mdl.probe(&i2c, 0x1D) == MH_EDEVICE);
-    CHECK(mh_lis3mdl.probe(&i2c, 0x1C) == MH_ENACK);
+    CHECK(mh_driver_probe(&mh_lsm303d, &i2c, 0x1D) == MH_OK);
+    CHECK(mh_driver_probe(&mh_lis3mdl, &i2c, 0x1E) == MH_OK);
+    CHECK(mh_driver_probe(&mh_lsm303d, &i2c, 0x1E) == MH_EDEVICE);
+    CHECK(mh_driver_probe(&mh_lis3mdl, &i2c, 0x1D) == MH_EDEVICE);
+    CHECK(mh_driver_probe(&mh_lis3mdl, &i2c, 0x1C) == MH_ENACK);
 }
 
 /* Every rate from 25 Hz to the part's limit gives a continuous output at the slowest rate at
@@ -84,10 +84,10 @@ static void reads_the_field(void)
         part.field_ut[0] = 45.5;
         part.field_ut[1] = -310.25;
         part.field_ut[2] = 12.0;
-        CHECK(drivers[d]->read(&i2c, 0x1E, xyz) == MH_OK);
+        CHECK(mh_driver_read(drivers[d], &i2c, 0x1E, xyz) == MH_OK);
         CHECK(xyz[0] == 0 && xyz[1] == 0 && xyz[2] == 0); /* powered down: no conversion yet */
         CHECK(drivers[d]->configure(&i2c, 0x1E, 50, 1) == MH_OK);
-        CHECK(drivers[d]->read(&i2c, 0x1E, xyz) == MH_OK);
+        CHECK(mh_driver_read(drivers[d], &i2c, 0x1E, xyz) == MH_OK);
         float scale = drivers[d]->ranges[1].scale_ut;
         for (int k = 0; k < 3; k++)
             CHECK(fabs(xyz[k] * scale - part.field_ut[k]) <= scale * 0.5 + 1e-3);

@@ -75,7 +75,7 @@ static void answer(char *line)
             fx.parts[i].field_ut[1] = field[1] - i;
             fx.parts[i].field_ut[2] = field[2];
         }
-        size_t n = mh_bracket_poll(&fx.bracket, fx.bracket.next_us, out, sizeof out);
+        size_t n = mh_bracket_poll(&fx.bracket, mh_bracket_next_us(&fx.bracket), out, sizeof out);
         if (n > 0)
             mh_bracket_delivered(&fx.bracket); /* the pipe always takes it */
         print_hex(out, n);
