@@ -10,6 +10,9 @@ from pathlib import Path
 import pytest
 
 FIRMWARE = Path(__file__).resolve().parents[2] / "firmware"
+#: the LIS3MDL's datasheet sensitivities (LSB per gauss) for range codes 0..3, independent of
+#: the firmware's own table
+LIS3MDL_LSB_PER_GAUSS = (6842, 3421, 2281, 1711)
 
 
 class VectorTool:

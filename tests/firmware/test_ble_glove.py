@@ -13,12 +13,9 @@ from bleak.exc import BleakError
 
 from server.devices import protocol as p
 from server.devices.ble import BleGlove, BleGloveError
-from tests.firmware.conftest import VectorTool
+from tests.firmware.conftest import LIS3MDL_LSB_PER_GAUSS, VectorTool
 from tests.server.devices.fake_bleak import FakeBracket, FakeClient, fake_backends
 from tests.server.devices.test_ble import run, take
-
-#: LIS3MDL datasheet sensitivities, LSB per gauss, by range code
-LSB_PER_GAUSS = (6842, 3421, 2281, 1711)
 
 
 class FirmwareBracket(FakeBracket):
@@ -78,7 +75,7 @@ def test_ble_glove_streams_and_configures_the_firmware(firmware: VectorTool) -> 
         assert glove.info is not None and glove.info.rate_hz == 100
         frames = await take(glove, 20)
         by_seq = dict(bracket.sent)
-        scale = 100 / LSB_PER_GAUSS[0]
+        scale = 100 / LIS3MDL_LSB_PER_GAUSS[0]
         for frame in frames:  # every frame the firmware sent, each reading within half a count
             np.testing.assert_allclose(frame.raw, by_seq[frame.seq], atol=scale / 2 + 1e-6)
         assert np.all(np.diff([f.seq for f in frames]) == 1) and glove.stats.crc_errors == 0
@@ -91,7 +88,7 @@ def test_ble_glove_streams_and_configures_the_firmware(firmware: VectorTool) -> 
             await glove.set_range(9)
         later = await take(glove, 20)
         by_seq = dict(bracket.sent)
-        scale = 100 / LSB_PER_GAUSS[2]
+        scale = 100 / LIS3MDL_LSB_PER_GAUSS[2]
         settled = [f for f in later if f.seq > frames[-1].seq + 2]
         assert settled
         for frame in settled:

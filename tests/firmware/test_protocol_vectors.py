@@ -15,11 +15,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from server.devices import protocol as p
-from tests.firmware.conftest import FIRMWARE, VectorTool
+from tests.firmware.conftest import FIRMWARE, LIS3MDL_LSB_PER_GAUSS, VectorTool
 
 VECTORS = json.loads((FIRMWARE / "vectors" / "protocol-v1.json").read_text(encoding="utf-8"))
-#: the LIS3MDL's datasheet sensitivities (LSB per gauss) for range codes 0..3
-LIS3MDL_LSB_PER_GAUSS = (6842, 3421, 2281, 1711)
 
 
 def f32(x: float) -> float:
