@@ -77,14 +77,19 @@ def fist(rate: float, duration: float | None = None) -> Motion:
     return Motion(t, x)
 
 
+def _in_turn(parts: list[Motion], rate: float) -> Motion:
+    """The motions one after another, on one clock."""
+    t = [parts[0].t]
+    for part in parts[1:]:
+        t.append(t[-1][-1] + 1.0 / rate + part.t)
+    return Motion(np.concatenate(t), np.concatenate([p.states for p in parts]))
+
+
 def session(rate: float, duration: float | None = None) -> Motion:
     """A range-of-motion session: each finger in turn (`individual`, 5/7 of the time), then a
     fist twice (the rest), as in the four-finger sample recording (35 s)."""
     total = duration or 35.0
-    first = individual(rate, total * 5.0 / 7.0)
-    second = fist(rate, total * 2.0 / 7.0)
-    t = np.concatenate([first.t, first.t[-1] + 1.0 / rate + second.t])
-    return Motion(t, np.concatenate([first.states, second.states]))
+    return _in_turn([individual(rate, total * 5.0 / 7.0), fist(rate, total * 2.0 / 7.0)], rate)
 
 
 def spread(rate: float, duration: float | None = None,
@@ -97,14 +102,6 @@ def spread(rate: float, duration: float | None = None,
     x = np.zeros((t.size, 4, 3))
     x[:, :, 2] = np.radians(angles_deg)[None, :] * bump[:, None]
     return Motion(t, x)
-
-
-def _in_turn(parts: list[Motion], rate: float) -> Motion:
-    """The motions one after another, on one clock."""
-    t = [parts[0].t]
-    for part in parts[1:]:
-        t.append(t[-1][-1] + 1.0 / rate + part.t)
-    return Motion(np.concatenate(t), np.concatenate([p.states for p in parts]))
 
 
 def therapy(rate: float, duration: float | None = None) -> Motion:
