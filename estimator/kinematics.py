@@ -13,9 +13,21 @@ from numpy.typing import ArrayLike, NDArray
 FloatArray = NDArray[np.float64]
 
 DIP_COUPLING = 2.0 / 3.0
-#: Default bounds per state component (rad): θ_MCP, θ_PIP, φ_MCP.
-LOWER_BOUNDS = np.radians([0.0, 0.0, -30.0])
-UPPER_BOUNDS = np.radians([90.0, 110.0, 30.0])
+#: Default bounds per state component (rad): θ_MCP, θ_PIP, φ_MCP (conventions.md). Negative
+#: flexion is hyperextension.
+LOWER_BOUNDS = np.radians([-50.0, -25.0, -35.0])
+UPPER_BOUNDS = np.radians([95.0, 115.0, 35.0])
+#: The thesis' bounds (flexion from straight only). The calibration recordings' bundle keeps
+#: them: their protocol poses do not go past straight, and freeing them there let the fit
+#: trade hyperextension for rig error (sample-real4x8: 3.15° → 4.6°).
+THESIS_LOWER = np.radians([0.0, 0.0, -30.0])
+THESIS_UPPER = np.radians([90.0, 110.0, 30.0])
+#: σ (rad) of the one-sided prior below straight on θ_MCP and θ_PIP (none on φ): near the
+#: open hand the field hardly changes with flexion, so without it noise pushes resting fingers
+#: into hyperextension (4/8-still 2.31° → 10.3° with the wide bounds alone); a real −30°
+#: changes the readings by far more than the prior's pull. The ratio follows the bounds' (PIP
+#: hyperextends half as far as MCP). Chosen with bench/pipeline.py (README, "Estimator choices").
+EXTENSION_SD = np.radians([4.0, 2.0, np.inf])
 
 
 class FingerChain(NamedTuple):

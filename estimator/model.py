@@ -17,7 +17,14 @@ from estimator import _core
 from estimator.errors import InputError
 from estimator.fields import cylinder_field, dipole_field
 from estimator.fields.dipole import cylinder_moment
-from estimator.kinematics import LOWER_BOUNDS, UPPER_BOUNDS, magnet_pose
+from estimator.kinematics import (
+    EXTENSION_SD,
+    LOWER_BOUNDS,
+    THESIS_LOWER,
+    THESIS_UPPER,
+    UPPER_BOUNDS,
+    magnet_pose,
+)
 from estimator.rig import Rig
 
 FloatArray = NDArray[np.float64]
@@ -48,6 +55,9 @@ class Geometry:
     lower: FloatArray
     upper: FloatArray
     magnet_offset: FloatArray
+    #: (K, 3) rad: σ of the one-sided prior below 0 (hyperextension must be earned by the
+    #: readings; kinematics.EXTENSION_SD); inf or None: none
+    extension_sd: FloatArray | None = None
 
     @property
     def n_fingers(self) -> int:
@@ -98,7 +108,16 @@ def geometry(rig: Rig, fingers: list[str] | None = None,
         lower=np.tile(LOWER_BOUNDS, (k, 1)),
         upper=np.tile(UPPER_BOUNDS, (k, 1)),
         magnet_offset=np.array([rig.fingers[f].magnet_offset for f in order], dtype=float),
+        extension_sd=np.tile(EXTENSION_SD, (k, 1)),
     )
+
+
+def thesis_bounded(geom: Geometry) -> Geometry:
+    """The geometry within the thesis' bounds (no hyperextension) and without the prior below
+    straight: for recordings that do not go past straight (the calibration poses), and where
+    the readings cannot tell hyperextension apart (an estimated uniform field)."""
+    return replace(geom, lower=np.maximum(geom.lower, THESIS_LOWER),
+                   upper=np.minimum(geom.upper, THESIS_UPPER), extension_sd=None)
 
 
 def one_finger(geom: Geometry, k: int) -> Geometry:
@@ -107,7 +126,8 @@ def one_finger(geom: Geometry, k: int) -> Geometry:
     part = slice(k, k + 1)
     return replace(geom, fingers=geom.fingers[part], mcp=geom.mcp[part], bones=geom.bones[part],
                    lower=geom.lower[part], upper=geom.upper[part],
-                   magnet_offset=geom.magnet_offset[part])
+                   magnet_offset=geom.magnet_offset[part],
+                   extension_sd=None if geom.extension_sd is None else geom.extension_sd[part])
 
 
 def field_at_sensors(geom: Geometry, states: ArrayLike, model: FieldModel = "cylinder",
@@ -159,7 +179,7 @@ def compiled_model(geom: Geometry, model: FieldModel = "cylinder") -> _core.Mode
     """The Cython model for this geometry: readings, Jacobian and the bounded solver."""
     if model not in FIELD_MODELS:
         raise InputError("options", f"unknown field model '{model}' (cylinder or dipole)")
-    return _core.Model(
+    out = _core.Model(
         np.ascontiguousarray(geom.mcp), np.ascontiguousarray(geom.bones),
         np.ascontiguousarray(geom.sensor_positions),
         np.ascontiguousarray(geom.sensor_rotations),
@@ -167,3 +187,7 @@ def compiled_model(geom: Geometry, model: FieldModel = "cylinder") -> _core.Mode
         np.ascontiguousarray(geom.lower), np.ascontiguousarray(geom.upper),
         np.ascontiguousarray(geom.magnet_offset),
     )
+    if geom.extension_sd is not None:
+        out.set_soft_lower(np.zeros(3 * geom.n_fingers),
+                           np.ascontiguousarray(geom.extension_sd.ravel()))
+    return out

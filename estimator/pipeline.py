@@ -17,7 +17,14 @@ from estimator.calibration.gesture import FitCalibration, apply_fit_to_rig, back
 from estimator.calibration.iron import IronCalibration, apply_iron
 from estimator.io.recording import Recording
 from estimator.misfit import misfit
-from estimator.model import Geometry, compiled_model, geometry, predict_readings, uniform_basis
+from estimator.model import (
+    Geometry,
+    compiled_model,
+    geometry,
+    predict_readings,
+    thesis_bounded,
+    uniform_basis,
+)
 from estimator.rig import Rig
 from estimator.solver import EstimateOptions, EstimateResult, estimate_sequence
 from estimator.solver.noise import estimate_noise
@@ -225,6 +232,11 @@ def _with_estimated_field(geom: Geometry, model: _core.Model, t: FloatArray, y: 
             return static, "static", (f"no IMU; the hand kept still: {kept} explains the "
                                       f"readings as well as an estimated field could "
                                       f"({r_static:.2f} against at least {r_best:.2f} µT)")
+    # a uniform field estimated along with the poses and hyperextension near straight are
+    # hardly told apart: the estimated-field passes keep the thesis' bounds (test_uniform's
+    # turning hand: 2.4°; 3.1° with the wide bounds and any prior below straight, σ 1–4°)
+    geom = thesis_bounded(geom)
+    model = compiled_model(geom, options.model)
     field = _estimated_field(geom, model, t, y, mask, options, progress)
     removed = np.ascontiguousarray(y - field @ uniform_basis(geom).T)
     if static is None:

@@ -1,14 +1,15 @@
 # cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True
 # cython: initializedcheck=False, nonecheck=False, auto_pickle=False
 """Bounded Levenberg–Marquardt on the forward model: one frame's angles from its readings,
-with an optional Gaussian prior (the filter's prediction).
+with an optional Gaussian prior (the filter's prediction) and a one-sided prior below straight
+(hyperextension must be earned by the readings).
 
 Units inside: radians, µT; costs in χ² units.
 """
 
 import numpy as np
 cimport numpy as cnp
-from libc.math cimport fabs, sqrt, isfinite
+from libc.math cimport fabs, isfinite, sqrt
 from libc.string cimport memcpy
 
 from estimator._core.limits cimport (MAXP, MAXM, SOLVE_CONVERGED, SOLVE_MAXITER,
@@ -55,6 +56,11 @@ cdef class Model(ForwardModel):
             for i in range(p):
                 for j in range(p):
                     pr += (x[i] - prior_mean[i]) * prior_info[i * p + j] * (x[j] - prior_mean[j])
+        if self.has_soft:
+            for i in range(p):
+                if x[i] < self.soft_lo[i]:
+                    e = x[i] - self.soft_lo[i]
+                    pr += self.soft_w[i] * e * e
         data_cost[0] = d
         return 0.5 * (d + pr)
 
@@ -157,6 +163,11 @@ cdef class Model(ForwardModel):
                     for j in range(p):
                         A[i * p + j] += prior_info[i * p + j]
                         g[i] += prior_info[i * p + j] * (x[j] - prior_mean[j])
+            if self.has_soft:
+                for i in range(p):
+                    if x[i] < self.soft_lo[i]:
+                        A[i * p + i] += self.soft_w[i]
+                        g[i] += self.soft_w[i] * (x[i] - self.soft_lo[i])
             # free coordinates: not pinned at a bound by the gradient
             nf = 0
             gmax = 0.0
@@ -217,6 +228,32 @@ cdef class Model(ForwardModel):
                     break
         data_cost[0] = dc0
         return status
+
+    def set_soft_lower(self, double[::1] lower, double[::1] sd):
+        """The one-sided prior below lower (3K,) rad: cost ½ ((x − lower) / sd)² (sd inf: none).
+        A Cauchy tail (½ log(1 + d²/sd²)) let resting fingers of calibrated gloves slip past
+        straight: bench/pipeline.py 4/8-still seeds 0-2, 2.08° → 3.39° (clinical unchanged)."""
+        cdef int i, p = 3 * self.n_fingers
+        self.has_soft = False
+        for i in range(p):
+            self.soft_lo[i] = lower[i]
+            self.soft_w[i] = 1.0 / (sd[i] * sd[i]) if isfinite(sd[i]) and sd[i] > 0 else 0.0
+            if self.soft_w[i] > 0.0:
+                self.has_soft = True
+
+    def soft_lower(self):
+        """The one-sided prior as (lower (3K,) rad, information (3K,) 1/rad²; 0: none)."""
+        cdef int p = 3 * self.n_fingers
+        return (np.array([self.soft_lo[i] for i in range(p)]),
+                np.array([self.soft_w[i] for i in range(p)]))
+
+    cdef void add_soft_information(self, const double* x, double* H) noexcept nogil:
+        """H (3K × 3K) += the penalty's curvature at x."""
+        cdef int i, p = 3 * self.n_fingers
+        if self.has_soft:
+            for i in range(p):
+                if x[i] < self.soft_lo[i]:
+                    H[i * p + i] += self.soft_w[i]
 
     def solve_frame(self, double[::1] y, unsigned char[::1] mask, double[::1] x0,
                     double noise_ut=1.0, int max_iter=100):

@@ -367,6 +367,7 @@ cdef class Tracker:
                                 for r in range(m):
                                     if mask[f, r]:
                                         Hinfo[i * p + j] += inv_var * J[r * p + i] * J[r * p + j]
+                        self.model.add_soft_information(x, Hinfo)
                         if spd_inverse(Hinfo, Ppost, p) != 0:
                             have_prior = False
                     if self.prior == 1 and have_prior:

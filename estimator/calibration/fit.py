@@ -12,7 +12,14 @@ from estimator.calibration.iron import IronCalibration
 from estimator.calibration.selfcal import Priors, default_priors, self_calibrate
 from estimator.errors import InputError
 from estimator.io.recording import Recording
-from estimator.model import Geometry, compiled_model, geometry, predict_readings, uniform_basis
+from estimator.model import (
+    Geometry,
+    compiled_model,
+    geometry,
+    predict_readings,
+    thesis_bounded,
+    uniform_basis,
+)
 from estimator.pipeline import Measurements, measurements
 from estimator.rig import Finger, Rig
 from estimator.solver import EstimateOptions, estimate_sequence
@@ -63,7 +70,9 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
     y = (meas.y - per_sensor_bg).reshape(n, -1)
     mask = meas.usable.reshape(n, -1).astype(np.uint8)
     noise = estimate_noise(y, mask.astype(bool))
-    guess = estimate_sequence(compiled_model(geom), list(geom.fingers), rec.t,
+    # the gesture does not go past straight: its first guess keeps the thesis' bounds (with the
+    # wide ones, 4/8-harder seed 0's middle finger read 39° instead of about 90°)
+    guess = estimate_sequence(compiled_model(thesis_bounded(geom)), list(geom.fingers), rec.t,
                               np.ascontiguousarray(y), np.ascontiguousarray(mask),
                               EstimateOptions())
     peak = np.degrees(np.nanmax(guess.states[:, :, 0], axis=0))

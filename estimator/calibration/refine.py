@@ -78,7 +78,8 @@ def refine_rig(geom: Geometry, t: FloatArray, y: FloatArray, mask: NDArray[np.bo
         states = result.states[frames]
         with stage("rig refinement (bundle)"):
             cal = self_calibrate(geom, relative[frames], usable[frames], states, np.zeros(3),
-                                 noise, priors, options.model, state_mean=states, anchored=True)
+                                 noise, priors, options.model, state_mean=states, anchored=True,
+                                 bounds=(geom.lower, geom.upper))
         geom = cal.correction.apply(geom)
         readings = (relative + predict_readings(geom, np.zeros((k, 3)), options.model)
                     ).reshape(n, -1)

@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 
 from estimator import _core
 from estimator.calibration.bundle import GaussianPriors, frame_information, solve_bundle
+from estimator.kinematics import THESIS_LOWER, THESIS_UPPER
 from estimator.model import FieldModel, Geometry, compiled_model, one_finger, uniform_basis
 
 FloatArray = NDArray[np.float64]
@@ -113,7 +114,8 @@ def self_calibrate(geom: Geometry, readings: FloatArray, usable: NDArray[np.bool
                    state_mean: FloatArray | None = None,
                    anchored: bool = False,
                    state_sd: FloatArray | None = None,
-                   groups: dict[str, slice] | None = None) -> SelfCalibration:
+                   groups: dict[str, slice] | None = None,
+                   bounds: tuple[FloatArray, FloatArray] | None = None) -> SelfCalibration:
     """Bundle adjustment. readings (F, N, 3) µT in sensor axes (iron-calibrated), usable
     (F, N, 3); initial_states (F, K, 3) rad; initial_background_h (3,) µT; state_mean
     (F, K, 3) rad: where the states' priors are centred (None: 0); state_sd (F, K, 3) rad:
@@ -135,8 +137,9 @@ def self_calibrate(geom: Geometry, readings: FloatArray, usable: NDArray[np.bool
         else state_sd.reshape(state_sd.shape[0], -1)
     g0 = np.concatenate([[0.0], initial_background_h, np.zeros(n_glob - 4)])
     x0 = initial_states.reshape(initial_states.shape[0], -1)
-    fit = solve_bundle(problem.residuals, problem.linearise, g0, x0, geom.lower.ravel(),
-                       geom.upper.ravel(), GaussianPriors(g0.copy(), global_sd, widths,
+    lo, hi = bounds or (np.maximum(geom.lower, THESIS_LOWER), np.minimum(geom.upper, THESIS_UPPER))
+    fit = solve_bundle(problem.residuals, problem.linearise, g0, x0, lo.ravel(),
+                       hi.ravel(), GaussianPriors(g0.copy(), global_sd, widths,
                                                      None if state_mean is None else
                                                      state_mean.reshape(x0.shape)))
     corr = problem.correction(fit.globals)

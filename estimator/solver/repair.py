@@ -125,12 +125,15 @@ def _track_from(tracker: _core.Tracker, x: FloatArray, y: FloatArray, mask: Mask
 class _Costs:
     """What a track is scored with: the noise σ (µT), the variance of a second difference of
     the angles under the constant-velocity model, ≈ ⅔ q dt³ (roughness_var), and the static
-    pose prior's weights 1/σ² (3K,) around pose_mean (0 where there is none)."""
+    pose prior's weights 1/σ² (3K,) around pose_mean (0 where there is none), and the model's
+    one-sided prior below soft_lower with weights soft_w (3K,) (hyperextension)."""
 
     noise_ut: float
     roughness_var: float
     pose_mean: FloatArray
     pose_w: FloatArray
+    soft_lower: FloatArray
+    soft_w: FloatArray
 
 
 def _objective(model: _core.Model, states: FloatArray, y: FloatArray, mask: Mask,
@@ -143,6 +146,8 @@ def _objective(model: _core.Model, states: FloatArray, y: FloatArray, mask: Mask
     d2 = np.sum(np.diff(states, n=2, axis=0) ** 2, axis=1)
     d2[max(0, joint - 2):joint + 1] = 0.0
     pose = float(np.sum(costs.pose_w * (states - costs.pose_mean) ** 2))
+    below = np.minimum(states - costs.soft_lower, 0.0)
+    pose += float(np.sum(costs.soft_w * below ** 2))
     return data, data + float(np.sum(d2)) / costs.roughness_var + pose
 
 
@@ -215,7 +220,8 @@ def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatAr
     dof = mask.sum(axis=1).astype(float)
     dt = float(np.median(np.diff(t))) if n_frames > 1 else tracker.nominal_dt
     sd = np.full(p, np.inf) if pose_sd is None else pose_sd
-    costs = _Costs(noise, 2.0 / 3.0 * tracker.accel_psd * dt ** 3, np.zeros(p), 1.0 / sd ** 2)
+    costs = _Costs(noise, 2.0 / 3.0 * tracker.accel_psd * dt ** 3, np.zeros(p), 1.0 / sd ** 2,
+                   *model.soft_lower())
     window = max(3, round(settings.window_s / dt))
     pad = max(3, round(settings.pad_s / dt))
     with threads.runner() as run:  # the candidates side by side

@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from estimator import _core
+from estimator.kinematics import THESIS_LOWER, THESIS_UPPER
 from estimator.solver.options import EstimateOptions
 from estimator.solver.result import FrameStatus
 
@@ -26,6 +27,9 @@ def solve_thesis(model: _core.Model, y: FloatArray, mask: NDArray[np.uint8],
 
     n_frames, p = y.shape[0], 3 * model.n_fingers
     lower, upper = model.bounds()
+    # the thesis bounded both flexions at 0 (no hyperextension)
+    lower = np.maximum(lower, np.tile(THESIS_LOWER, model.n_fingers))
+    upper = np.minimum(upper, np.tile(THESIS_UPPER, model.n_fingers))
     bounds = list(zip(lower, upper, strict=True)) if options.method == "slsqp" else None
     states = np.zeros((n_frames, p))
     status = np.zeros(n_frames, dtype=np.int8)

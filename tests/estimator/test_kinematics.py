@@ -7,6 +7,8 @@ import numpy as np
 from estimator.kinematics import (
     DIP_COUPLING,
     LOWER_BOUNDS,
+    THESIS_LOWER,
+    THESIS_UPPER,
     UPPER_BOUNDS,
     finger_chain,
     full_angles,
@@ -68,8 +70,11 @@ def test_bones_keep_their_lengths() -> None:
 
 
 def test_bounds_and_full_angles() -> None:
-    np.testing.assert_allclose(np.degrees(LOWER_BOUNDS), [0, 0, -30])
-    np.testing.assert_allclose(np.degrees(UPPER_BOUNDS), [90, 110, 30])
+    # conventions.md: hyperextension is negative flexion
+    np.testing.assert_allclose(np.degrees(LOWER_BOUNDS), [-50, -25, -35])
+    np.testing.assert_allclose(np.degrees(UPPER_BOUNDS), [95, 115, 35])
+    np.testing.assert_allclose(np.degrees(THESIS_LOWER), [0, 0, -30])
+    np.testing.assert_allclose(np.degrees(THESIS_UPPER), [90, 110, 30])
     np.testing.assert_allclose(full_angles([0.3, 0.6, -0.1]), [0.3, 0.6, 0.4, -0.1])
 
 

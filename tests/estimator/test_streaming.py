@@ -23,7 +23,7 @@ from estimator.simulate import Simulation, SimulationOptions, make_motion, simul
 from estimator.simulate.simulator import draw_glove
 from estimator.solver import EstimateOptions, FrameStatus
 from estimator.solver.sequence import make_tracker
-from estimator.streaming import NOISE_FRAMES, LivePose, StreamingEstimator
+from estimator.streaming import NOISE_FRAMES, RESEED_COOLDOWN_S, LivePose, StreamingEstimator
 from tests.helpers import two_rows_of_four
 
 FloatArray = NDArray[np.float64]
@@ -85,7 +85,10 @@ def test_frames_fed_one_by_one_give_the_offline_filter(glove: Glove,
                              background=background)
     assert est.background == background
     live = feed_all(est, rec)
-    batch = estimate_recording(glove.rig, rec, FILTER, iron=glove.iron, fit=glove.fit,
+    # the live estimator pauses re-seeding longer after a fruitless attempt (latency); with the
+    # same pause the batch filter is the same computation (they parted at a re-seed otherwise)
+    same = replace(FILTER, reseed_cooldown_s=RESEED_COOLDOWN_S)
+    batch = estimate_recording(glove.rig, rec, same, iron=glove.iron, fit=glove.fit,
                                background=background, refine=False)
     assert batch.background == background
     # the same computation; only the rounding of a (1, 3) against an (F, 3) matrix product

@@ -1,0 +1,95 @@
+"""Hyperextension (negative flexion) within the widened bounds, held in check by the one-sided
+prior below straight: truth from the simulator (checked against magpylib elsewhere). The
+takes have no earth field and no fit, so the static background is the right one (an estimated
+field keeps the thesis' bounds)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from estimator.kinematics import EXTENSION_SD, LOWER_BOUNDS, THESIS_LOWER
+from estimator.model import compiled_model, geometry
+from estimator.pipeline import estimate_recording
+from estimator.rig import Rig
+from estimator.simulate import Motion, SimulationOptions, make_motion, simulate
+from estimator.solver import EstimateOptions, FrameStatus
+from tests.helpers import two_rows_of_four
+
+NOISY = SimulationOptions(noise_ut=0.5, seed=3)
+
+
+def test_the_prior_is_one_sided(example_rig: Rig) -> None:
+    geom = geometry(example_rig, ["index"])
+    plain = compiled_model(replace(geom, extension_sd=None))
+    held = compiled_model(geom)
+    ones = np.ones(12, dtype=np.uint8)
+    flexed = np.radians([20.0, 30.0, 5.0])
+    y = plain.predict(flexed[None, :])[0]
+    x_plain, _, _ = plain.solve_frame(y, ones, np.zeros(3))
+    x_held, _, _ = held.solve_frame(y, ones, np.zeros(3))
+    np.testing.assert_allclose(x_held, x_plain, atol=1e-9)  # no pull above straight
+    extended = np.radians([-20.0, -6.0, 0.0])
+    y = plain.predict(extended[None, :])[0]
+    start = 0.8 * extended  # a single frame past straight has a flexed twin: start nearby
+    x_plain, _, _ = plain.solve_frame(y, ones, start, noise_ut=0.5)
+    x_held, _, _ = held.solve_frame(y, ones, start, noise_ut=0.5)
+    np.testing.assert_allclose(x_plain, extended, atol=1e-5)
+    # pulled towards straight, but the readings win, even from one frame of one finger on four
+    # sensors at 0.5 µT noise (the weakly seen PIP the most)
+    pull = np.degrees(x_held[:2] - extended[:2])
+    assert np.all(pull > 1e-4)
+    assert pull[0] < 1.0 and pull[1] < 4.0
+
+
+def test_hyperextended_fingers_are_measured(example_rig: Rig) -> None:
+    """All MCPs to −30° (PIPs −8°), then the little finger alone to −45°: with the thesis'
+    bounds every such frame was 27–29° off (issue 14)."""
+    rig = two_rows_of_four(example_rig)
+    sim = simulate(rig, make_motion("hyperextension", 50.0, 8.0), NOISY)
+    result = estimate_recording(rig, sim.recording, EstimateOptions(), background="static")
+    angles, truth = result.poses().angles, sim.truth.angles
+    err = np.abs(angles - truth)[:, :, [0, 1, 3]]
+    # the middle fingers trade part of their extension for ab/adduction here (−18° for −29°)
+    assert np.nanmean(err) < 3.5
+    assert np.all(np.nanmin(angles[:, :, 0], axis=0) < -10.0)
+    little = rig.magnets_on.index("pinky")
+    deepest = int(np.argmin(truth[:, little, 0]))
+    assert truth[deepest, little, 0] < -44.0
+    assert abs(angles[deepest, little, 0] - truth[deepest, little, 0]) < 3.0
+
+
+def test_resting_fingers_are_held_straight(example_rig: Rig) -> None:
+    """The open hand with noise: the prior keeps the fingers from wandering past straight,
+    which the readings near the open hand can hardly tell from straight."""
+    rig = two_rows_of_four(example_rig)
+    sim = simulate(rig, make_motion("still", 50.0, 6.0), NOISY)
+    held = estimate_recording(rig, sim.recording, EstimateOptions(),
+                              background="static").poses().angles
+    assert np.percentile(held[:, :, :2], 1) > -3.0
+    assert np.mean(np.abs(held[:, :, [0, 1, 3]])) < 1.0
+
+
+def test_beyond_the_bound_is_reported(example_rig: Rig) -> None:
+    """A finger past −50° cannot be fitted: held on the bound, and the frames say misfit."""
+    t = np.arange(100) / 50.0
+    states = np.zeros((t.size, 4, 3))
+    states[:, 0, 0] = np.radians(-60.0)  # past the −50° bound
+    sim = simulate(example_rig, Motion(t, states), SimulationOptions())
+    result = estimate_recording(example_rig, sim.recording, EstimateOptions(prior="none"),
+                                ["index"], background="static")
+    assert np.all(result.status == FrameStatus.MISFIT)
+    np.testing.assert_allclose(result.poses().angles[:, 0, 0], np.degrees(LOWER_BOUNDS[0]),
+                               atol=1e-6)
+
+
+def test_the_thesis_method_keeps_the_thesis_bounds(example_rig: Rig) -> None:
+    t = np.arange(20) / 50.0
+    states = np.zeros((t.size, 4, 3))
+    states[:, 0, 0] = np.radians(-20.0)
+    sim = simulate(example_rig, Motion(t, states), SimulationOptions())
+    result = estimate_recording(example_rig, sim.recording, EstimateOptions(method="slsqp"),
+                                ["index"])
+    assert np.nanmin(result.poses().angles[:, 0, 0]) >= np.degrees(THESIS_LOWER[0]) - 1e-9
+    assert EXTENSION_SD[2] == np.inf  # ab/adduction has its own prior, not this one
