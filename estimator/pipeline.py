@@ -146,6 +146,11 @@ def estimate_recording(rig: Rig, rec: Recording, options: EstimateOptions,
     if fit is not None:
         rig = apply_fit_to_rig(rig, fit)
     geom = geometry(rig, fingers, sensors)
+    if fit is None:
+        # uncalibrated (no gain, no background, caliper rig), the model misfits and the solver
+        # runs to the bounds: hyperextension is measured on a fitted rig only (the server's
+        # uncalibrated simulated glove read its PIP at −25°)
+        geom = thesis_bounded(geom)
     mode, reason = resolve_mode(background, geom, rec, fit)
     removed = None
     if fit is not None:

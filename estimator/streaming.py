@@ -44,7 +44,7 @@ from estimator.calibration.iron import IronCalibration
 from estimator.errors import InputError
 from estimator.io.recording import Recording
 from estimator.kinematics import full_angles
-from estimator.model import Geometry, compiled_model, geometry
+from estimator.model import Geometry, compiled_model, geometry, thesis_bounded
 from estimator.pipeline import corrections, sensor_scale
 from estimator.rig import Rig
 from estimator.solver.noise import estimate_noise
@@ -106,7 +106,9 @@ class StreamingEstimator:
         self._index = np.array([sensor_ids.index(s) for s in used], dtype=np.intp)
         if fit is not None:
             rig = apply_fit_to_rig(rig, fit)
-        self._geom = geometry(rig, fingers, used)
+        # uncalibrated, the thesis' bounds (pipeline.estimate_recording says why)
+        self._geom = geometry(rig, fingers, used) if fit is not None \
+            else thesis_bounded(geometry(rig, fingers, used))
         self.fingers: list[str] = list(self._geom.fingers)
         self.background, self.message = _resolve_background(background, fit)
         self._fit = fit

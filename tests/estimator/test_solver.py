@@ -84,17 +84,14 @@ def test_dead_sensor_and_empty_frames(example_rig: Rig) -> None:
     assert np.mean(_errors(result, sim.truth)[keep]) < 0.1
 
 
-def test_the_open_hand_is_inside_the_bounds(example_rig: Rig) -> None:
-    """Straight is no bound since hyperextension is measured (conventions.md): the open hand
-    of a noise-free take converges there, neither pinned nor past straight."""
+def test_bounded_status_on_the_open_hand(example_rig: Rig) -> None:
     sim = simulate(example_rig, make_motion("gesture", 50.0, 6.0), SimulationOptions())
-    rest = np.arange(sim.truth.angles.shape[0]) < 60  # the first 1.2 s: every finger straight
-    assert np.all(sim.truth.angles[rest] == 0.0)
-    # static: an estimated uniform field keeps the thesis' bounds (README, hyperextension)
     result = estimate_recording(example_rig, sim.recording, EstimateOptions(prior="none"),
-                                ["index"], background="static")
-    assert np.all(result.status[rest] == FrameStatus.CONVERGED)
-    np.testing.assert_allclose(result.poses().angles[rest, 0], 0.0, atol=0.01)
+                                ["index"])
+    # uncalibrated (no fit), the thesis' bounds: θ = 0 sits on the lower bound
+    assert result.status[0] == FrameStatus.BOUNDED
+    angles = result.poses().angles
+    assert np.nanmin(angles[:, 0, 0]) >= 0.0 and np.nanmax(angles[:, 0, 0]) <= 90.0
 
 
 @pytest.mark.parametrize("method", ["slsqp", "bfgs"])
