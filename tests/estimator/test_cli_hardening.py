@@ -107,7 +107,7 @@ def test_ctrl_c_leaves_no_partial_poses(glove: dict[str, Path], tmp_path: Path) 
     temporary file left behind."""
     long = tmp_path / "long.csv"
     rec = read_recording(glove["test"])
-    reps = 20
+    reps = 150  # long enough that both delays land mid-run (an uncalibrated index: ~12k frames/s)
     rec.t = np.concatenate([rec.t + i * (rec.t[-1] + rec.t[1]) for i in range(reps)])
     rec.raw = np.concatenate([rec.raw] * reps)
     write_recording(long, rec)
