@@ -20,8 +20,14 @@ from numpy.typing import NDArray
 
 from estimator import _core
 from estimator.calibration.bundle import GaussianPriors, frame_information, solve_bundle
-from estimator.kinematics import THESIS_LOWER, THESIS_UPPER
-from estimator.model import FieldModel, Geometry, compiled_model, one_finger, uniform_basis
+from estimator.model import (
+    FieldModel,
+    Geometry,
+    compiled_model,
+    one_finger,
+    thesis_bounded,
+    uniform_basis,
+)
 
 FloatArray = NDArray[np.float64]
 #: the step (m) of the finite differences over the rig corrections
@@ -137,7 +143,10 @@ def self_calibrate(geom: Geometry, readings: FloatArray, usable: NDArray[np.bool
         else state_sd.reshape(state_sd.shape[0], -1)
     g0 = np.concatenate([[0.0], initial_background_h, np.zeros(n_glob - 4)])
     x0 = initial_states.reshape(initial_states.shape[0], -1)
-    lo, hi = bounds or (np.maximum(geom.lower, THESIS_LOWER), np.minimum(geom.upper, THESIS_UPPER))
+    if bounds is None:
+        within = thesis_bounded(geom)
+        bounds = (within.lower, within.upper)
+    lo, hi = bounds
     fit = solve_bundle(problem.residuals, problem.linearise, g0, x0, lo.ravel(),
                        hi.ravel(), GaussianPriors(g0.copy(), global_sd, widths,
                                                      None if state_mean is None else
