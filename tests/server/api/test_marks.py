@@ -45,9 +45,11 @@ def test_marks_during_and_after_a_session(server: LiveServer) -> None:
         assert c.post(f"/api/sessions/{sid}/marks",
                       json={"label": "afterwards", "t": 2.0}).status_code == 201
         marks = c.get(f"/api/sessions/{sid}/marks").json()
-        expected = sorted([(0.5, "start of exercise"), (2.0, "afterwards"),
-                           (mark["t"], "pain at 60°")])
-        assert [(m["t"], m["label"]) for m in marks] == expected
+        # time order, and creation order where two marks share a time (the live mark can
+        # land on 2.0 s)
+        made = [(mark["t"], 0, "pain at 60°"), (0.5, 1, "start of exercise"),
+                (2.0, 2, "afterwards")]
+        assert [(m["t"], m["label"]) for m in marks] == [(t, lab) for t, _, lab in sorted(made)]
         wait_until(lambda: c.get(f"/api/sessions/{sid}/report").status_code == 200)
         report = c.get(f"/api/sessions/{sid}/report").json()
         assert [m["label"] for m in report["marks"]] == [m["label"] for m in marks]
