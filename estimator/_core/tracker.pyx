@@ -8,7 +8,7 @@ Units inside: radians, seconds, µT.
 
 import numpy as np
 cimport numpy as cnp
-from libc.math cimport sqrt, fabs, M_PI, isfinite
+from libc.math cimport sqrt, fabs, exp, M_PI, isfinite
 from libc.string cimport memcpy, memset
 
 from estimator._core.limits cimport (MAXP, MAXM, MAXS, SOLVE_CONVERGED, SOLVE_MAXITER,
@@ -46,9 +46,13 @@ cdef class Tracker:
     cdef double P[MAXS * MAXS]
     cdef double t_last
     cdef public bint initialised
-    # a static pose prior N(pose_mu, diag(1 / pose_w)) per state, applied at every update
+    # a static pose prior per state, applied at every update: N(pose_mu, 1 / pose_w), or,
+    # where pose_a > 0, a mixture with N(pose_mu, 1 / pose_ww) that takes over past pose_a
+    # (rad) from pose_mu (see set_pose_prior)
     cdef double pose_mu[MAXP]
     cdef double pose_w[MAXP]
+    cdef double pose_a[MAXP]
+    cdef double pose_ww[MAXP]
     cdef bint has_pose_prior
 
     def __init__(self, Model model, int prior, double noise_ut, double accel_psd,
@@ -75,15 +79,27 @@ cdef class Tracker:
         self.has_pose_prior = False
         memset(self.pose_w, 0, MAXP * sizeof(double))
         memset(self.pose_mu, 0, MAXP * sizeof(double))
+        memset(self.pose_a, 0, MAXP * sizeof(double))
+        memset(self.pose_ww, 0, MAXP * sizeof(double))
 
-    def set_pose_prior(self, double[::1] mean, double[::1] sd):
-        """A Gaussian prior on the states (3K,) rad, independent per state (sd = inf: none),
-        combined with the motion prior at every measurement update of the filter."""
+    def set_pose_prior(self, double[::1] mean, double[::1] sd, yield_=None, wide_sd=None):
+        """A prior on the states (3K,) rad, independent per state (sd = inf: none), combined
+        with the motion prior at every measurement update of the filter. Gaussian where
+        yield_ (3K,) rad is None or inf; else a mixture of N(mean, sd²) and the wider
+        N(mean, wide_sd²) weighted so that the two densities cross at yield_ from the mean:
+        as tight as sd near it, and past yield_ it pulls no harder than the wide one, so a
+        real excursion is not dragged back. It enters each update as a Gaussian with the
+        mixture's weight at the predicted state (one re-weighting step)."""
         cdef int i, p = 3 * self.model.n_fingers
+        cdef double a, wide
         self.has_pose_prior = False
         for i in range(p):
             self.pose_mu[i] = mean[i]
             self.pose_w[i] = 1.0 / (sd[i] * sd[i]) if sd[i] > 0 and sd[i] < 1e300 else 0.0
+            a = 0.0 if yield_ is None else float(yield_[i])
+            wide = 0.0 if wide_sd is None else float(wide_sd[i])
+            self.pose_a[i] = a if a > 0 and a < 1e300 and wide > sd[i] else 0.0
+            self.pose_ww[i] = 1.0 / (wide * wide) if self.pose_a[i] > 0 and wide < 1e300 else 0.0
             if self.pose_w[i] > 0:
                 self.has_pose_prior = True
 
@@ -100,6 +116,8 @@ cdef class Tracker:
         out.has_pose_prior = self.has_pose_prior
         memcpy(out.pose_mu, self.pose_mu, MAXP * sizeof(double))
         memcpy(out.pose_w, self.pose_w, MAXP * sizeof(double))
+        memcpy(out.pose_a, self.pose_a, MAXP * sizeof(double))
+        memcpy(out.pose_ww, self.pose_ww, MAXP * sizeof(double))
         memcpy(out.z, self.z, MAXS * sizeof(double))
         memcpy(out.P, self.P, MAXS * MAXS * sizeof(double))
         out.t_last = self.t_last
@@ -250,6 +268,8 @@ cdef class Tracker:
         cdef double Lc[MAXP * MAXP]
         cdef double mc[MAXP]
         cdef double Lci[MAXP * MAXP]  # scratch: Lc's Cholesky factor
+        cdef double wp[MAXP]  # this update's pose-prior weights
+        cdef double d
         cdef bint at_bound, have_prior, posed
         with nogil:
             for f in range(F):
@@ -327,8 +347,16 @@ cdef class Tracker:
                             # motion prior × pose prior: information Lc, mean mc
                             memcpy(Lc, Lam, p * p * sizeof(double))
                             for i in range(p):
-                                Lc[i * p + i] += self.pose_w[i]
-                                mc[i] = self.pose_w[i] * self.pose_mu[i]
+                                wp[i] = self.pose_w[i]
+                                if self.pose_a[i] > 0.0:  # re-weighted at the prediction
+                                    d = xbar[i] - self.pose_mu[i]
+                                    # the wide component's share over the tight one's
+                                    d = 0.5 * (wp[i] - self.pose_ww[i]) * (
+                                        d * d - self.pose_a[i] * self.pose_a[i])
+                                    d = exp(min(d, 700.0))
+                                    wp[i] = (wp[i] + d * self.pose_ww[i]) / (1.0 + d)
+                                Lc[i * p + i] += wp[i]
+                                mc[i] = wp[i] * self.pose_mu[i]
                                 for j in range(p):
                                     mc[i] += Lam[i * p + j] * xbar[j]
                             memcpy(Lci, Lc, p * p * sizeof(double))  # factorised in place
@@ -363,7 +391,7 @@ cdef class Tracker:
                             for j in range(p):
                                 Hinfo[i * p + j] = Lam[i * p + j]
                                 if i == j and posed:
-                                    Hinfo[i * p + j] += self.pose_w[i]
+                                    Hinfo[i * p + j] += wp[i]
                                 for r in range(m):
                                     if mask[f, r]:
                                         Hinfo[i * p + j] += inv_var * J[r * p + i] * J[r * p + j]

@@ -50,8 +50,14 @@ def add_parser(sub: Any) -> None:
                    "auto (default: imu if there are quaternions, else estimated if "
                    "overdetermined, else static)")
     p.add_argument("--abd-prior-deg", type=float, default=EstimateOptions.abd_prior_deg,
-                   help="σ of the prior on ab/adduction around 0° (default "
-                   f"{EstimateOptions.abd_prior_deg:g}); 0 for none")
+                   help="σ of the prior on one finger's ab/adduction around 0° (default "
+                   f"{EstimateOptions.abd_prior_deg:g}); 0 for no ab/adduction prior at all")
+    sd, yield_ = EstimateOptions.neighbour_abd_deg or (0.0, 0.0)
+    p.add_argument("--neighbour-abd-deg", type=float, nargs=2, metavar=("SIGMA", "YIELD"),
+                   default=EstimateOptions.neighbour_abd_deg,
+                   help="with several fingers, the ab/adduction prior's σ near 0° and the "
+                   f"angle past which it yields (default {sd:g} {yield_:g}); 0 0 for the "
+                   "one-finger Gaussian")
     p.add_argument("--no-refine", action="store_true",
                    help="keep the fit's rig as it is (by default, with several magnets and "
                    "twice as many readings as unknowns, the rig is refined on this recording)")
@@ -71,7 +77,8 @@ def run(args: argparse.Namespace) -> int:
         fit = load_fit(args.fit, sensors, list(rig.magnets_on)) if args.fit else None
         options = EstimateOptions(model=args.model, method=args.method, prior=args.prior,
                                   noise_ut=args.noise_ut, accel_psd=args.accel_psd,
-                                  abd_prior_deg=args.abd_prior_deg or None
+                                  abd_prior_deg=args.abd_prior_deg or None,
+                                  neighbour_abd_deg=_pair(args.neighbour_abd_deg)
                                   ).validate("command line")
         start = time.perf_counter()
         with progress_bar(rec.n_frames, "estimating", args.quiet) as update:
@@ -109,3 +116,10 @@ def _suspects(args: argparse.Namespace, culprit: str) -> str:
         named = [f"the fit {args.fit}" if args.fit else "", f"the rig {args.rig} (hand "
                  "dimensions, magnet)"]
     return "; ".join(n for n in named if n)
+
+
+def _pair(values: list[float] | tuple[float, float] | None) -> tuple[float, float] | None:
+    """--neighbour-abd-deg as given; None for 0 0 (the one-finger Gaussian)."""
+    if values is None or not any(values):
+        return None
+    return float(values[0]), float(values[1])

@@ -11,6 +11,8 @@ from numpy.typing import NDArray
 
 from estimator.errors import InputError
 
+FloatArray = NDArray[np.float64]
+
 Method = Literal["lm", "slsqp", "bfgs"]
 Prior = Literal["none", "filter", "smoother"]
 METHODS: tuple[Method, ...] = ("lm", "slsqp", "bfgs")
@@ -55,11 +57,16 @@ class EstimateOptions:
     (estimator.solver.repair).
     max_sigma_deg, max_rate_sigma_dps: caps on the filter's standard deviations (see
     Tracker.condition_state).
-    abd_prior_deg (filter and smoother): σ of a Gaussian prior on every finger's ab/adduction
-    around 0°, applied with the motion prior at each update; None for none. Four magnets seen
-    by four sensors leave branches that trade one finger's flexion for the neighbours'
-    ab/adduction near its ±30° bounds; 15° rules those out (bench/pipeline.py 4/4: 6.5° →
-    3.8°) and shifts a well-measured angle by a fraction of a degree.
+    abd_prior_deg (filter and smoother): σ of a Gaussian prior on one finger's ab/adduction
+    around 0°, applied with the motion prior at each update (and in the repair's score);
+    None: no ab/adduction prior at all, for any number of fingers.
+    neighbour_abd_deg: with several fingers, (σ, yield) in degrees of the ab/adduction prior
+    instead: Gaussian with σ near 0°, its pull falling off past the yield angle
+    (Tracker.set_pose_prior). Neighbouring magnets leave branches that trade one finger's
+    flexion or hyperextension for its neighbours' ab/adduction (4 sensors: near the ±30°
+    bounds; 8 sensors: the middle finger at −28° while all MCPs hyperextend); a tight core
+    rules them out and the yield keeps a real 20–26° spread from being pulled in. None:
+    abd_prior_deg's Gaussian for several fingers too.
     """
 
     model: Literal["cylinder", "dipole"] = "cylinder"
@@ -77,6 +84,7 @@ class EstimateOptions:
     reseed_cooldown_s: float | None = None
     repair: bool = True
     abd_prior_deg: float | None = 15.0
+    neighbour_abd_deg: tuple[float, float] | None = (4.0, 8.0)
     max_iter: int = 100
     block: int = 1000
     lookahead: int = 150
@@ -102,10 +110,13 @@ class EstimateOptions:
                                                        and self.reseed_cooldown_s >= 0):
             raise InputError(source, "option reseed_cooldown_s must be a number of seconds ≥ 0, "
                              f"not {self.reseed_cooldown_s}")
-        if self.abd_prior_deg is not None and not (math.isfinite(self.abd_prior_deg)
-                                                   and self.abd_prior_deg > 0):
+        if self.abd_prior_deg is not None and not _positive(self.abd_prior_deg):
             raise InputError(source, "option abd_prior_deg must be a positive number of "
                              f"degrees, not {self.abd_prior_deg}")
+        if self.neighbour_abd_deg is not None and not (
+                len(self.neighbour_abd_deg) == 2 and all(map(_positive, self.neighbour_abd_deg))):
+            raise InputError(source, "option neighbour_abd_deg must be two positive numbers of "
+                             f"degrees (σ, yield), not {self.neighbour_abd_deg}")
         if self.max_iter < 1 or self.block < 1 or self.lookahead < 0:
             raise InputError(source, "max_iter and block must be ≥ 1, lookahead ≥ 0")
         return self
@@ -116,10 +127,21 @@ class EstimateOptions:
             return self.reseed_cooldown_s
         return AUTO_COOLDOWN_S if n_readings >= 2 * n_unknowns else 0.0
 
-    def pose_prior_sd(self, n_fingers: int) -> NDArray[np.float64]:
-        """σ (3K,) rad of the static pose prior per state (inf where there is none)."""
-        abd = np.inf if self.abd_prior_deg is None else np.radians(self.abd_prior_deg)
-        return np.tile([np.inf, np.inf, abd], n_fingers)
+    def pose_prior(self, n_fingers: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """σ, yield angle and wide σ (3K,) rad of the static pose prior per state
+        (Tracker.set_pose_prior; inf: no prior, Gaussian, no wide component)."""
+        inf = np.inf
+        sd, yield_, wide = inf, inf, inf
+        if self.abd_prior_deg is not None:
+            sd = math.radians(self.abd_prior_deg)
+            if n_fingers > 1 and self.neighbour_abd_deg is not None:
+                wide = sd
+                sd, yield_ = map(math.radians, self.neighbour_abd_deg)
+        return tuple(np.tile([inf, inf, v], n_fingers) for v in (sd, yield_, wide))  # type: ignore[return-value]
 
     def seeds(self) -> NDArray[np.float64]:
         return np.ascontiguousarray(np.radians(np.array(self.seeds_deg, dtype=float)))
+
+
+def _positive(value: float) -> bool:
+    return math.isfinite(value) and value > 0

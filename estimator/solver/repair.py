@@ -125,15 +125,30 @@ def _track_from(tracker: _core.Tracker, x: FloatArray, y: FloatArray, mask: Mask
 class _Costs:
     """What a track is scored with: the noise σ (µT), the variance of a second difference of
     the angles under the constant-velocity model, ≈ ⅔ q dt³ (roughness_var), and the static
-    pose prior's weights 1/σ² (3K,) around pose_mean (0 where there is none), and the model's
-    one-sided prior below soft_lower with weights soft_w (3K,) (hyperextension)."""
+    pose prior's weights 1/σ² (3K,) around pose_mean (0 where there is none), with the angle
+    (3K,) rad where its wider component's weights pose_wide_w take over (inf: Gaussian;
+    Tracker.set_pose_prior), and the model's one-sided prior below soft_lower with weights
+    soft_w (3K,) (hyperextension)."""
 
     noise_ut: float
     roughness_var: float
     pose_mean: FloatArray
     pose_w: FloatArray
+    pose_yield: FloatArray
+    pose_wide_w: FloatArray
     soft_lower: FloatArray
     soft_w: FloatArray
+
+    def pose_cost(self, states: FloatArray) -> float:
+        """Twice the static pose prior's negative log density of the states (F, 3K) rad, up
+        to a constant."""
+        d2 = (states - self.pose_mean) ** 2
+        mixed = np.isfinite(self.pose_yield)
+        a2 = np.where(mixed, self.pose_yield, 0.0) ** 2
+        wide = -(self.pose_w - self.pose_wide_w) * a2 / 2 - self.pose_wide_w * d2 / 2
+        rho = np.where(mixed, -2.0 * np.logaddexp(-self.pose_w * d2 / 2, wide),
+                       self.pose_w * d2)
+        return float(np.sum(rho))
 
 
 def _objective(model: _core.Model, states: FloatArray, y: FloatArray, mask: Mask,
@@ -145,7 +160,7 @@ def _objective(model: _core.Model, states: FloatArray, y: FloatArray, mask: Mask
     data = float(np.sum(np.where(mask.astype(bool), y - predicted, 0.0) ** 2)) / costs.noise_ut ** 2
     d2 = np.sum(np.diff(states, n=2, axis=0) ** 2, axis=1)
     d2[max(0, joint - 2):joint + 1] = 0.0
-    pose = float(np.sum(costs.pose_w * (states - costs.pose_mean) ** 2))
+    pose = costs.pose_cost(states)
     below = np.minimum(states - costs.soft_lower, 0.0)
     pose += float(np.sum(costs.soft_w * below ** 2))
     return data, data + float(np.sum(d2)) / costs.roughness_var + pose
@@ -206,10 +221,11 @@ class _Segment:
 
 def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatArray, mask: Mask,
            states: FloatArray, seeds: FloatArray, settings: RepairSettings,
-           pose_sd: FloatArray | None = None) -> tuple[FloatArray, int]:
+           pose_prior: tuple[FloatArray, FloatArray, FloatArray] | None = None
+           ) -> tuple[FloatArray, int]:
     """Re-track flagged segments; returns the (possibly) improved states (F, 3K) and how many
-    segments were replaced. y has zeros where mask is 0; pose_sd (3K,) rad: the tracker's
-    static pose prior around 0 (inf: none)."""
+    segments were replaced. y has zeros where mask is 0; pose_prior: the tracker's static
+    pose prior around 0, σ, yield angle and wide σ (3K,) rad (EstimateOptions.pose_prior)."""
     noise = tracker.noise_ut
     p = states.shape[1]
     n_frames = states.shape[0]
@@ -219,9 +235,9 @@ def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatAr
     # the smoothed states are held by the prior: their χ² is close to the number of readings
     dof = mask.sum(axis=1).astype(float)
     dt = float(np.median(np.diff(t))) if n_frames > 1 else tracker.nominal_dt
-    sd = np.full(p, np.inf) if pose_sd is None else pose_sd
+    sd, yield_, wide = (np.full(p, np.inf),) * 3 if pose_prior is None else pose_prior
     costs = _Costs(noise, 2.0 / 3.0 * tracker.accel_psd * dt ** 3, np.zeros(p), 1.0 / sd ** 2,
-                   *model.soft_lower())
+                   yield_, 1.0 / wide ** 2, *model.soft_lower())
     window = max(3, round(settings.window_s / dt))
     pad = max(3, round(settings.pad_s / dt))
     with threads.runner() as run:  # the candidates side by side

@@ -35,8 +35,8 @@ def make_tracker(model: _core.Model, options: EstimateOptions, dt: float) -> _co
         np.radians(options.max_sigma_deg), np.radians(options.max_rate_sigma_dps))
     tracker.reseed_floor_ut = options.reseed_floor_ut
     tracker.reseed_cooldown = round(options.cooldown_s(model.n_out, 3 * model.n_fingers) / dt)
-    sd = options.pose_prior_sd(model.n_fingers)
-    tracker.set_pose_prior(np.zeros(sd.size), np.ascontiguousarray(sd))
+    sd, yield_, wide = options.pose_prior(model.n_fingers)
+    tracker.set_pose_prior(np.zeros(sd.size), sd, yield_, wide)
     return tracker
 
 
@@ -94,7 +94,7 @@ def _track(model: _core.Model, t: FloatArray, y: FloatArray, mask: NDArray[np.ui
     if smooth and options.repair:
         with stage("repair"):
             states_all, _ = repair(model, tracker, t, y, mask, states_all, options.seeds(),
-                                   RepairSettings(), options.pose_prior_sd(model.n_fingers))
+                                   RepairSettings(), options.pose_prior(model.n_fingers))
     if smooth:
         # the smoothed states changed: recompute their residuals
         predicted = model.predict(np.ascontiguousarray(states_all))

@@ -60,6 +60,21 @@ def test_simulate_then_estimate_round_trip(tmp_path: Path) -> None:
     assert np.mean(error[:, [0, 1, 3]]) < 1.0
 
 
+def test_estimate_neighbour_prior_option(tmp_path: Path) -> None:
+    """--neighbour-abd-deg: a bad pair is refused at exit 2 naming the option; 0 0 (the
+    one-finger Gaussian for several fingers) estimates."""
+    rec = tmp_path / "rec.csv"
+    assert run("simulate", "--motion", "spread", "--duration", "2", "-o", rec).returncode == 0
+    rig = Path(__file__).resolve().parents[2] / "estimator" / "data" / "default_rig.json"
+    out = tmp_path / "poses.csv"
+    proc = run("estimate", rec, "--rig", rig, "-o", out, "--neighbour-abd-deg", "4", "-8")
+    assert proc.returncode == 2 and "neighbour_abd_deg" in proc.stderr and not out.exists()
+    proc = run("estimate", rec, "--rig", rig, "-o", out, "--neighbour-abd-deg", "0", "0",
+               "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    assert read_poses(out).angles.shape[1] == 4
+
+
 def test_simulate_writes_imu_and_measured_rig(tmp_path: Path) -> None:
     rec = tmp_path / "rec.csv"
     proc = run("simulate", "--motion", "figure8", "--duration", "4", "-o", rec, "--imu",

@@ -1,5 +1,6 @@
 """Hyperextension (negative flexion) within the widened bounds, held in check by the one-sided
-prior below straight: truth from the simulator (checked against magpylib elsewhere). The
+prior below straight, and a wide spread under the yielding ab/adduction prior: truth from the
+simulator (checked against magpylib elsewhere). The
 glove is fitted from a noise-free-rig gesture (uncalibrated, and with an estimated field, the
 estimator keeps the thesis' bounds); the takes have no earth field, so the static background
 is the right one."""
@@ -13,11 +14,13 @@ import pytest
 
 from estimator.calibration.fit import calibrate_fit
 from estimator.calibration.gesture import FitCalibration
+from estimator.errors import InputError
 from estimator.kinematics import EXTENSION_SD, THESIS_LOWER
 from estimator.model import compiled_model, geometry
 from estimator.pipeline import estimate_recording
 from estimator.rig import Rig
 from estimator.simulate import Motion, SimulationOptions, make_motion, simulate
+from estimator.simulate.motions import spread
 from estimator.solver import EstimateOptions
 from tests.helpers import two_rows_of_four
 
@@ -64,8 +67,9 @@ def test_hyperextended_fingers_are_measured(fitted: tuple[Rig, FitCalibration]) 
                                 background="static")
     angles, truth = result.poses().angles, sim.truth.angles
     err = np.abs(angles - truth)[:, :, [0, 1, 3]]
-    # the middle fingers trade part of their extension for ab/adduction here (−18° for −29°)
-    assert np.nanmean(err) < 3.5
+    # the middle fingers read part of their extension (−18° for −30°); under a 15° Gaussian
+    # ab/adduction prior they traded it for ±20–25° of ab/adduction (3.2° mean, 1.8° now)
+    assert np.nanmean(err) < 2.5
     assert np.all(np.nanmin(angles[:, :, 0], axis=0) < -10.0)
     little = rig.magnets_on.index("pinky")
     deepest = int(np.argmin(truth[:, little, 0]))
@@ -93,3 +97,35 @@ def test_the_thesis_method_keeps_the_thesis_bounds(example_rig: Rig) -> None:
                                 ["index"])
     assert np.nanmin(result.poses().angles[:, 0, 0]) >= np.degrees(THESIS_LOWER[0]) - 1e-9
     assert EXTENSION_SD[2] == np.inf  # ab/adduction has its own prior, not this one
+
+
+def test_a_wide_spread_is_not_pulled_in(fitted: tuple[Rig, FitCalibration]) -> None:
+    """Index +22°, middle +4°, ring −14°, little −26° (issue 14's session): the neighbours'
+    prior is as tight as a Gaussian σ 4° near 0°, but past 8° it pulls no harder than the
+    one-finger 15°, so the outer fingers' wide spread reads true; the Gaussian of the tight σ
+    pulls it in. (On this layout the ring's −14° is weakly seen and is pulled in by either
+    tight prior: −6.5° here, −11.6° under the 15° Gaussian; see the README.)"""
+    rig, fit = fitted
+    sim = simulate(rig, spread(50.0, 6.0, (22.0, 4.0, -14.0, -26.0)), NOISY)
+    truth = sim.truth.angles[:, :, 3]
+    widest = int(np.argmax(np.abs(truth[:, 3])))
+    near = slice(widest - 25, widest + 25)
+    outer = [rig.magnets_on.index("index"), rig.magnets_on.index("pinky")]
+
+    def spread_error(options: EstimateOptions) -> float:
+        angles = estimate_recording(rig, sim.recording, options, fit=fit,
+                                    background="static").poses().angles[:, :, 3]
+        return float(np.mean(np.abs(angles[near, outer] - truth[near, outer])))
+
+    sd = EstimateOptions().neighbour_abd_deg
+    assert sd is not None and sd[0] <= 4.0
+    yielding = spread_error(EstimateOptions())
+    gaussian = spread_error(EstimateOptions(abd_prior_deg=sd[0], neighbour_abd_deg=None))
+    assert yielding < 1.0
+    assert gaussian > 2.0 * yielding
+
+
+@pytest.mark.parametrize("value", [(0.0, 10.0), (3.0, -1.0), (3.0, float("nan")), (3.0,)])
+def test_a_bad_neighbour_prior_is_refused(value: tuple[float, ...]) -> None:
+    with pytest.raises(InputError, match="neighbour_abd_deg"):
+        EstimateOptions(neighbour_abd_deg=value).validate()  # type: ignore[arg-type]
