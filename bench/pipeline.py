@@ -38,6 +38,7 @@ from estimator.io.recording import Recording
 from estimator.pipeline import estimate_recording, usable_readings
 from estimator.rig import Rig
 from estimator.simulate import Simulation, SimulationOptions, make_motion, simulate
+from estimator.simulate.motions import CLINICAL_PHASES, clinical_phase
 from estimator.simulate.simulator import Orientation, draw_glove
 from estimator.solver import EstimateOptions
 
@@ -149,6 +150,8 @@ class Choice:
 CHOICES: list[Choice] = [
     Choice("self-calibration + smoother", lambda g: g.fit, EstimateOptions()),
     Choice("  with the tendon glide", lambda g: g.glide_fit, EstimateOptions()),
+    Choice("  glide, 15° Gaussian ab/ad", lambda g: g.glide_fit,  # issue 14's baseline
+           EstimateOptions(neighbour_abd_deg=None), several=True),
     Choice("  without refinement on test", lambda g: g.fit, EstimateOptions(), refine=False,
            several=True),
     Choice("  without ab/ad prior", lambda g: g.fit, EstimateOptions(abd_prior_deg=None),
@@ -156,6 +159,23 @@ CHOICES: list[Choice] = [
     Choice("self-calibration, no prior", lambda g: g.fit, EstimateOptions(prior="none")),
     Choice("thesis scale factors + smoother", lambda g: g.thesis_fit, EstimateOptions()),
 ]
+
+
+#: issue 14's targets per phase of the clinical session (degrees)
+PHASE_TARGETS = {"spread": 1.5, "hyperextension": 3.0}
+
+
+def phase_means(gloves: list[Takes], errs: list[FloatArray]) -> str:
+    """Mean error per phase of the clinical session over the gloves, with issue 14's targets."""
+    labels = np.concatenate([clinical_phase(g.test.recording.t) for g in gloves])
+    e = np.concatenate([x.reshape(x.shape[0], -1) for x in errs])
+    parts = []
+    for name, _ in CLINICAL_PHASES:
+        mean = float(np.nanmean(e[labels == name]))
+        target = PHASE_TARGETS.get(name)
+        mark = "" if target is None else f" (≤{target:g}° {'ok' if mean <= target else 'MISSED'})"
+        parts.append(f"{name} {mean:.2f}{mark}")
+    return "; ".join(parts)
 
 
 def main() -> None:
@@ -194,6 +214,9 @@ def main() -> None:
             verdict = "ok" if mean <= scenario.target_deg and frames >= 0.99 else "MISSED"
             print(f"{scenario.name:18} {choice.label:30} {mean:5.2f} {per[0]:>11} {per[1]:>11} "
                   f"{per[2]:>11} {100 * frames:6.1f}%  ≤{scenario.target_deg:g}° {verdict}")
+            if scenario.motion == "clinical":
+                picked = [g for g in gloves if choice.pick(g) is not None]
+                print(f"{'':18} {'':30} {phase_means(picked, [x for x, _ in runs])}")
         print(f"{'':18} (background field: {', '.join(sorted(modes))}; "
               f"{time.perf_counter() - start:.0f} s for {len(gloves)} gloves)")
 

@@ -1,6 +1,6 @@
 """Frames per second of each stage of the offline pipeline, on stored 4-finger / 8-sensor gloves.
 
-    .venv/bin/python bench/stages.py [--seeds 0 1] [--seconds 35]
+    .venv/bin/python bench/stages.py [--seeds 0 1] [--seconds 35] [--motions session clinical]
 
 Each glove (bench/pipeline.py's imperfections, with a tendon glide) is calibrated — iron from
 its figure-eight, fit from its gesture and glide — and its session recording, read from a CSV
@@ -8,7 +8,9 @@ file, is re-estimated with the default pipeline (smoother, repair, rig refinemen
 recording). Every stage is timed (estimator.timing) and shown as frames of its own recording
 per second; the estimate's total is also shown against the recording's own length (issue 11:
 at least 5× faster than it was recorded). The baseline, in the same run: the same estimate on
-one thread (estimator.threads.WORKERS = 1; same poses, bit for bit). sample-real4x8 is timed
+one thread (estimator.threads.WORKERS = 1; same poses, bit for bit). Each glove records an
+ordinary session and issue 14's clinical one (spread, hyperextension, a fist), whose time
+should stay within 2× of the ordinary one. sample-real4x8 is timed
 too when ../shared/data is beside the clone.
 """
 
@@ -52,7 +54,7 @@ class Glove:
     session: Path  # the stored session recording
 
 
-def simulated(seed: int, seconds: float, folder: Path) -> Glove:
+def simulated(seed: int, seconds: float, folder: Path, motion: str = "session") -> Glove:
     rig = rig_with(8, FOUR)
     rig = replace(rig, sensors=tuple(replace(s, range_ut=1200.0) for s in rig.sensors))
     opts = replace(GLOVE, seed=seed)
@@ -60,10 +62,10 @@ def simulated(seed: int, seconds: float, folder: Path) -> Glove:
                        replace(opts, orientation="figure8")).recording
     gesture = simulate(rig, make_motion("gesture", 50.0, 14.0), opts).recording
     glide = simulate(rig, make_motion("glide", 50.0), opts).recording
-    session = folder / f"session-{seed}.csv"
-    write_recording(session, simulate(rig, make_motion("session", 50.0, seconds), opts).recording)
-    return Glove(f"simulated seed {seed}", draw_glove(rig, opts).measured_rig, figure8, gesture,
-                 glide, session)
+    session = folder / f"{motion}-{seed}.csv"
+    write_recording(session, simulate(rig, make_motion(motion, 50.0, seconds), opts).recording)
+    return Glove(f"simulated seed {seed}, {motion}", draw_glove(rig, opts).measured_rig, figure8,
+                 gesture, glide, session)
 
 
 def shared() -> Glove:
@@ -123,9 +125,13 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     parser.add_argument("--seconds", type=float, default=35.0,
                         help="length of each simulated session (s)")
+    parser.add_argument("--motions", nargs="+", default=["session", "clinical"],
+                        help="simulated session motions (default: session clinical; issue 14: "
+                        "the clinical one within 2× of the ordinary one)")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        gloves = [simulated(seed, args.seconds, Path(tmp)) for seed in args.seeds]
+        gloves = [simulated(seed, args.seconds, Path(tmp), motion) for seed in args.seeds
+                  for motion in args.motions]
         if SHARED.is_dir():
             gloves.append(shared())
         for glove in gloves:

@@ -138,14 +138,29 @@ def abducted_flexion(rate: float, duration: float | None = None) -> Motion:
     return Motion(t, x)
 
 
+#: The clinical session's phases in order, with their shares of its length.
+CLINICAL_PHASES: tuple[tuple[str, float], ...] = (
+    ("spread", 0.2), ("hyperextension", 0.35), ("abducted flexion", 0.2), ("fist", 0.25))
+
+
 def clinical(rate: float, duration: float | None = None) -> Motion:
-    """A clinical range-of-motion session (issue 14): a wide spread (index +22°, pinky −26°),
-    hyperextension of every MCP and of the little finger alone, a flexion while abducted, a
-    fist (about 30 s)."""
+    """A clinical range-of-motion session (issue 14), CLINICAL_PHASES in turn: a wide spread
+    (index +22°, pinky −26°), hyperextension of every MCP and of the little finger alone, a
+    flexion while abducted, a fist (about 30 s)."""
     total = duration or 30.0
-    wide = spread(rate, total * 0.2, (22.0, 4.0, -14.0, -26.0))
-    return _in_turn([wide, hyperextension(rate, total * 0.35),
-                     abducted_flexion(rate, total * 0.2), fist(rate, total * 0.25)], rate)
+    share = dict(CLINICAL_PHASES)
+    wide = spread(rate, total * share["spread"], (22.0, 4.0, -14.0, -26.0))
+    return _in_turn([wide, hyperextension(rate, total * share["hyperextension"]),
+                     abducted_flexion(rate, total * share["abducted flexion"]),
+                     fist(rate, total * share["fist"])], rate)
+
+
+def clinical_phase(t: FloatArray) -> list[str]:
+    """The clinical phase of each time (F,) s of a session that starts at t[0]."""
+    span = t - t[0]
+    ends = np.cumsum([share for _, share in CLINICAL_PHASES]) * (span[-1] if span.size else 0.0)
+    index = np.minimum(np.searchsorted(ends, span, side="left"), len(CLINICAL_PHASES) - 1)
+    return [CLINICAL_PHASES[i][0] for i in index]
 
 
 def gesture(rate: float, duration: float | None = None) -> Motion:
