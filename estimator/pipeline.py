@@ -29,6 +29,7 @@ from estimator.rig import Rig
 from estimator.solver import EstimateOptions, EstimateResult, estimate_sequence
 from estimator.solver.noise import estimate_noise
 from estimator.solver.result import FrameStatus
+from estimator.solver.rows import READING, UNUSED, row_kinds
 from estimator.solver.sequence import Progress
 from estimator.timing import stage
 from estimator.uniform import (
@@ -49,10 +50,23 @@ FLOOR_FRAMES = 200
 
 @dataclass(frozen=True)
 class Measurements:
-    """Calibrated readings y (F, N, 3) µT in sensor axes, and which are usable (F, N, 3)."""
+    """Calibrated readings y (F, N, 3) µT in sensor axes, and which are usable (F, N, 3);
+    y is 0 where not usable. clipped (F, N, 3): +1 or −1 where an axis is not usable because
+    it saturated: the field there is at least (or at most) `bound` (F, N, 3) µT; else 0."""
 
     y: FloatArray
     usable: NDArray[np.bool_]
+    clipped: NDArray[np.int8] | None = None
+    bound: FloatArray | None = None
+
+    def for_solver(self) -> tuple[FloatArray, NDArray[np.uint8]]:
+        """y and the solver's mask (F, 3N) with the clipped axes as bounds
+        (estimator.solver.rows)."""
+        n = self.y.shape[0]
+        if self.clipped is None or self.bound is None:
+            return self.y.reshape(n, -1), self.usable.reshape(n, -1).astype(np.uint8)
+        y = np.where(self.clipped != 0, self.bound, self.y)
+        return y.reshape(n, -1), row_kinds(self.usable, self.clipped).reshape(n, -1)
 
 
 def range_limits(rig: Rig, sensor_ids: Sequence[str]) -> FloatArray:
@@ -66,6 +80,14 @@ def usable_raw(raw: FloatArray, limits: FloatArray) -> NDArray[np.bool_]:
     ok: NDArray[np.bool_] = np.isfinite(raw) & (np.abs(np.nan_to_num(raw, nan=0.0))
                                                 < limits[:, None])
     return ok
+
+
+def clipped_raw(raw: FloatArray, limits: FloatArray) -> NDArray[np.int8]:
+    """+1 or −1 where a raw axis (F, N, 3) is at or past its sensor's range (N,) µT: the field
+    there is at least (at most) the reading; else 0."""
+    value = np.nan_to_num(raw, nan=0.0)
+    over = np.isfinite(raw) & (np.abs(value) >= limits[:, None])
+    return (np.sign(value) * over).astype(np.int8)
 
 
 def usable_readings(rig: Rig, rec: Recording, sensor_ids: list[str]) -> NDArray[np.bool_]:
@@ -90,15 +112,17 @@ class Corrections:
         """Raw readings (F, N, 3) µT of `sensor_ids`, NaN = none → calibrated readings minus
         the background (F, N, 3) or (N, 3) µT when given, minus the other fingers' field."""
         usable = usable_raw(raw, self.limits)
+        clipped = clipped_raw(raw, self.limits)
         if self.iron is not None:
-            y, usable = apply_iron(raw, usable, self.sensor_ids, self.iron)
+            y, usable, clipped = apply_iron(raw, usable, self.sensor_ids, self.iron, clipped)
         else:
-            y = np.where(usable, raw, 0.0)
+            y = np.where(usable | (clipped != 0), raw, 0.0)
         if background is not None:
             y = y - background
         if self.others is not None:
             y = y - self.others
-        return Measurements(y, usable)
+        return Measurements(np.where(usable, y, 0.0), usable, clipped,
+                            np.where(clipped != 0, y, 0.0))
 
 
 def corrections(rig: Rig, geom: Geometry, iron: IronCalibration | None = None,
@@ -131,6 +155,20 @@ def sensor_scale(fit: FitCalibration | None, geom: Geometry) -> FloatArray | Non
     return np.concatenate([fit.sensor_scale.get(s, np.ones(3)) for s in geom.sensor_ids])
 
 
+def scaled_for_solver(meas: Measurements, scale: FloatArray | None
+                      ) -> tuple[FloatArray, FloatArray, NDArray[np.uint8]]:
+    """y (F, 3N), y with the clipped axes' bounds and the solver's mask (Measurements.
+    for_solver), times the thesis' per-axis factors (3N,) when given (a clipped axis whose
+    factor is not positive is left out)."""
+    n = meas.y.shape[0]
+    y = meas.y.reshape(n, -1)
+    solver_y, kinds = meas.for_solver()
+    if scale is not None:
+        y, solver_y = y * scale, solver_y * scale
+        kinds = np.where((kinds > READING) & (scale <= 0), UNUSED, kinds).astype(np.uint8)
+    return y, solver_y, kinds
+
+
 def estimate_recording(rig: Rig, rec: Recording, options: EstimateOptions,
                        fingers: list[str] | None = None, sensors: list[str] | None = None,
                        iron: IronCalibration | None = None, fit: FitCalibration | None = None,
@@ -159,10 +197,7 @@ def estimate_recording(rig: Rig, rec: Recording, options: EstimateOptions,
         meas = measurements(rig, rec, geom, iron, options.model, removed)
     model = compiled_model(geom, options.model)
     n = rec.n_frames
-    y = meas.y.reshape(n, -1)
-    scale = sensor_scale(fit, geom)
-    if scale is not None:
-        y = y * scale
+    y, solver_y, kinds = scaled_for_solver(meas, sensor_scale(fit, geom))
     mask = meas.usable.reshape(n, -1)
     compare = background == "auto"
     refining = refine and rig_refinement.applies(geom, fit)
@@ -170,13 +205,15 @@ def estimate_recording(rig: Rig, rec: Recording, options: EstimateOptions,
     share = _share(progress, passes + (rig_refinement.ROUNDS if refining else 0))
     if mode == "estimated":
         result, mode, reason = _with_estimated_field(geom, model, rec.t, y, mask, options,
-                                                     share, compare, reason, fit)
+                                                     share, compare, reason, fit,
+                                                     (solver_y, kinds))
     else:
-        result = estimate_sequence(model, list(geom.fingers), rec.t, y, mask.astype(np.uint8),
-                                   options, share)
+        result = estimate_sequence(model, list(geom.fingers), rec.t, solver_y, kinds, options,
+                                   share)
     refined = ""
     if refining and mode != "estimated":  # an estimated field was fitted with the old rig
-        done = rig_refinement.refine_rig(geom, rec.t, y, mask, result, options, share)
+        done = rig_refinement.refine_rig(geom, rec.t, y, mask, result, options, share,
+                                         (solver_y, kinds))
         result, refined = done.result, done.message
     elif refining and share is not None:
         share(rig_refinement.ROUNDS * n)  # the skipped rounds' share
@@ -206,21 +243,26 @@ def _judge_fit(result: EstimateResult, model: _core.Model, y: FloatArray,
 def _with_estimated_field(geom: Geometry, model: _core.Model, t: FloatArray, y: FloatArray,
                           mask: NDArray[np.bool_], options: EstimateOptions,
                           progress: Progress | None, compare: bool, reason: str,
-                          fit: FitCalibration | None) -> tuple[EstimateResult, BackgroundMode, str]:
+                          fit: FitCalibration | None,
+                          clipped: tuple[FloatArray, NDArray[np.uint8]] | None = None
+                          ) -> tuple[EstimateResult, BackgroundMode, str]:
     """Estimate with the uniform field estimated; with `compare`, keep the static background
     (the fit's, or none) unless it leaves TURNING_RESIDUAL_RATIO times the residual. A still
     hand's rest background is known better than a field estimated along with the poses, which
     also soaks up calibration errors. The static pass runs first: when its residual is already
     below that ratio times what noise alone leaves with the field estimated, or times what a
     field fitted to each frame leaves on a sample of frames (_field_floor), the other two
-    passes cannot win and are skipped."""
+    passes cannot win and are skipped. clipped: y and the solver's mask with the clipped
+    axes as bounds (Measurements.for_solver) for the static pass; the estimated field's
+    passes use readings only."""
     fingers = list(geom.fingers)
     kept = "the fit's rest background" if fit else "no background removed"
     static = None
     r_static = np.inf
     if compare:
         sigma = options.noise_ut or estimate_noise(y, mask)  # what the static pass would find
-        static = estimate_sequence(model, fingers, t, y, mask.astype(np.uint8),
+        static_y, kinds = clipped or (y, mask.astype(np.uint8))
+        static = estimate_sequence(model, fingers, t, static_y, kinds,
                                    replace(options, noise_ut=sigma), progress)
         r_static = float(np.nanmean(static.residual_ut))
         m, p = 3 * geom.n_sensors, 3 * geom.n_fingers

@@ -45,7 +45,7 @@ from estimator.errors import InputError
 from estimator.io.recording import Recording
 from estimator.kinematics import full_angles
 from estimator.model import Geometry, compiled_model, geometry, thesis_bounded
-from estimator.pipeline import corrections, sensor_scale
+from estimator.pipeline import corrections, scaled_for_solver, sensor_scale
 from estimator.rig import Rig
 from estimator.solver.noise import estimate_noise
 from estimator.solver.options import EstimateOptions
@@ -155,11 +155,8 @@ class StreamingEstimator:
         world, or None (NaN: none)."""
         t, raw, quaternion = self._validate(t, raw, quaternion)
         meas = self._corrections.apply(raw[self._index][None], self._frame_background(quaternion))
-        y = meas.y.reshape(1, -1)
-        if self._scale is not None:
-            y = y * self._scale
+        y, solver_y, kinds = scaled_for_solver(meas, self._scale)
         mask = meas.usable.reshape(1, -1)
-        y = np.ascontiguousarray(np.where(mask, y, 0.0))
         if not self._noise_fixed:
             self._update_noise(y[0], mask[0])
         if self._t_last is not None and t > self._t_last:
@@ -170,7 +167,7 @@ class StreamingEstimator:
                 self._tracker.reseed_cooldown = self._cooldown
         self._t_last = t
         states, status, cost, n_valid, reseeded = self._tracker.run(
-            y, mask.astype(np.uint8), np.array([t]), False, 1)
+            np.ascontiguousarray(solver_y), kinds, np.array([t]), False, 1)
         name = _STATUS[int(status[0])]
         failed = name == "failed"
         angles = np.degrees(full_angles(states[0].reshape(-1, 3)))

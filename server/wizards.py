@@ -115,7 +115,7 @@ def _calibrated(rec: Recording, rig: Rig | None, iron: IronCalibration | None) -
     usable = usable_readings(rig, rec, rec.sensor_ids) if rig else np.isfinite(rec.raw)
     if iron is None:
         return np.where(usable, rec.raw, np.nan)
-    y, ok = apply_iron(rec.raw, usable, rec.sensor_ids, iron)
+    y, ok, _ = apply_iron(rec.raw, usable, rec.sensor_ids, iron)
     return np.where(ok, y, np.nan)
 
 

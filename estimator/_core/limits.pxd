@@ -16,3 +16,22 @@ cdef enum:
     ST_CONVERGED = 0
     ST_BOUNDED = 1
     ST_FAILED = 2
+
+# what a row of the readings mask says (estimator.pipeline.Measurements.track_mask)
+cdef enum:
+    ROW_UNUSED = 0
+    ROW_READING = 1
+    ROW_AT_LEAST = 2   # a clipped axis: the field there is at least y
+    ROW_AT_MOST = 3    # a clipped axis: the field there is at most y
+
+
+cdef inline double row_residual(double y, double h, unsigned char kind) noexcept nogil:
+    """y − h for a reading; for a clipped axis, how far h falls short of its bound (0 past
+    it); 0 for an unused row."""
+    if kind == ROW_READING:
+        return y - h
+    if kind == ROW_AT_LEAST:
+        return y - h if h < y else 0.0
+    if kind == ROW_AT_MOST:
+        return y - h if h > y else 0.0
+    return 0.0

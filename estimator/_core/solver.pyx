@@ -12,8 +12,9 @@ cimport numpy as cnp
 from libc.math cimport fabs, isfinite, sqrt
 from libc.string cimport memcpy
 
-from estimator._core.limits cimport (MAXP, MAXM, SOLVE_CONVERGED, SOLVE_MAXITER,
-                                     SOLVE_NONFINITE, ST_CONVERGED, ST_BOUNDED, ST_FAILED)
+from estimator._core.limits cimport (MAXP, MAXM, ROW_READING, SOLVE_CONVERGED, SOLVE_MAXITER,
+                                     SOLVE_NONFINITE, ST_CONVERGED, ST_BOUNDED, ST_FAILED,
+                                     row_residual)
 from estimator._core.linalg cimport cholesky_solve
 from estimator._core.model cimport ForwardModel
 
@@ -48,9 +49,8 @@ cdef class Model(ForwardModel):
         self.n_evaluations += 1
         self.readings(x, h)
         for i in range(m):
-            if mask[i]:
-                e = y[i] - h[i]
-                d += e * e
+            e = row_residual(y[i], h[i], mask[i])
+            d += e * e
         d *= inv_var
         if prior_info != NULL:
             for i in range(p):
@@ -149,8 +149,8 @@ cdef class Model(ForwardModel):
                 for j in range(p):
                     A[i * p + j] = 0.0
             for r in range(m):
-                if mask[r]:
-                    e = y[r] - h[r]
+                e = row_residual(y[r], h[r], mask[r])
+                if mask[r] == ROW_READING or e != 0.0:  # a clipped axis: while short of it
                     for i in range(p):
                         g[i] -= inv_var * J[r * p + i] * e
                         for j in range(i + 1):

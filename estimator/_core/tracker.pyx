@@ -11,8 +11,9 @@ cimport numpy as cnp
 from libc.math cimport sqrt, fabs, exp, M_PI, isfinite
 from libc.string cimport memcpy, memset
 
-from estimator._core.limits cimport (MAXP, MAXM, MAXS, SOLVE_CONVERGED, SOLVE_MAXITER,
-                                     SOLVE_NONFINITE, ST_CONVERGED, ST_BOUNDED, ST_FAILED)
+from estimator._core.limits cimport (MAXP, MAXM, MAXS, ROW_READING, SOLVE_CONVERGED,
+                                     SOLVE_MAXITER, SOLVE_NONFINITE, ST_CONVERGED, ST_BOUNDED,
+                                     ST_FAILED)
 from estimator._core.linalg cimport cholesky_solve, spd_inverse, matmul
 from estimator._core.solver cimport Model
 
@@ -274,8 +275,8 @@ cdef class Tracker:
         with nogil:
             for f in range(F):
                 nvalid = 0
-                for r in range(m):
-                    nvalid += mask[f, r]
+                for r in range(m):  # readings; a clipped axis only bounds the pose
+                    nvalid += mask[f, r] == ROW_READING
                 nv[f] = nvalid
                 have_prior = self.initialised and self.prior == 1
                 posed = False
@@ -393,7 +394,7 @@ cdef class Tracker:
                                 if i == j and posed:
                                     Hinfo[i * p + j] += wp[i]
                                 for r in range(m):
-                                    if mask[f, r]:
+                                    if mask[f, r] == ROW_READING:
                                         Hinfo[i * p + j] += inv_var * J[r * p + i] * J[r * p + j]
                         self.model.add_soft_information(x, Hinfo)
                         if spd_inverse(Hinfo, Ppost, p) != 0:

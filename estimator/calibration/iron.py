@@ -98,22 +98,35 @@ def iron_from_dict(data: dict[str, Any], source: str = "iron calibration",
 
 
 def apply_iron(raw: FloatArray, valid: NDArray[np.bool_], sensor_ids: list[str],
-               cal: IronCalibration) -> tuple[FloatArray, NDArray[np.bool_]]:
+               cal: IronCalibration, clipped: NDArray[np.int8] | None = None
+               ) -> tuple[FloatArray, NDArray[np.bool_], NDArray[np.int8]]:
     """Calibrate raw readings (F, N, 3) µT of the named sensors.
 
     A calibrated axis is usable only where every raw axis it mixes in is usable; a sensor the
-    calibration does not hold (listed as missing) is not usable at all.
+    calibration does not hold (listed as missing) is not usable at all. clipped (F, N, 3): +1
+    or −1 where a raw axis is at its range (the field there at least or at most the reading),
+    else 0; a calibrated axis that mixes in clipped axes, all pushing it the same way, and
+    otherwise usable ones is returned as clipped in that direction (its value a bound).
     """
+    if clipped is None:
+        clipped = np.zeros(raw.shape, dtype=np.int8)
     out = np.empty_like(raw)
     ok = np.empty_like(valid)
+    bound = np.zeros(raw.shape, dtype=np.int8)
     for n, sid in enumerate(sensor_ids):
         if sid not in cal.sensors:  # dead during the figure-eight: not calibrated, not used
             out[:, n] = 0.0
             ok[:, n] = False
             continue
         s = cal.sensors[sid]
-        filled = np.where(valid[:, n], raw[:, n], 0.0)
+        known = valid[:, n] | (clipped[:, n] != 0)
+        filled = np.where(known, raw[:, n], 0.0)
         out[:, n] = (filled - s.offset_ut) @ s.soft_iron_inv.T
         uses = np.abs(s.soft_iron_inv) > 0  # (3 calibrated, 3 raw)
         ok[:, n] = np.all(valid[:, n, None, :] | ~uses[None], axis=-1)
-    return out, ok
+        # the direction each clipped raw axis pushes each calibrated one: sign(S⁻¹ · clip)
+        push = np.sign(s.soft_iron_inv)[None] * clipped[:, n, None, :]  # (F, 3, 3)
+        up, down = np.any(push > 0, axis=-1), np.any(push < 0, axis=-1)
+        whole = np.all(known[:, None, :] | ~uses[None], axis=-1)
+        bound[:, n] = np.where(~ok[:, n] & whole & (up != down), np.where(up, 1, -1), 0)
+    return out, ok, bound

@@ -52,12 +52,15 @@ def applies(geom: Geometry, fit: FitCalibration | None) -> bool:
 
 def refine_rig(geom: Geometry, t: FloatArray, y: FloatArray, mask: NDArray[np.bool_],
                first: EstimateResult, options: EstimateOptions,
-               progress: Progress | None = None) -> Refined:
+               progress: Progress | None = None,
+               clipped: tuple[FloatArray, NDArray[np.uint8]] | None = None) -> Refined:
     """Refine the rig on this recording and estimate it again, ROUNDS times.
 
     y (F, 3N) µT with the fit's rest-anchored background removed, mask (F, 3N); first: the
-    estimate on the fitted rig. Each round reports one pass over the frames to `progress`.
-    With fewer than MIN_FRAMES estimated frames the first estimate is kept (message empty)."""
+    estimate on the fitted rig; clipped: y and the solver's mask with the clipped axes as
+    bounds (pipeline.Measurements.for_solver) for the estimates (the bundle uses readings
+    only). Each round reports one pass over the frames to `progress`. With fewer than
+    MIN_FRAMES estimated frames the first estimate is kept (message empty)."""
     n, k = t.shape[0], geom.n_fingers
     if int(np.sum(np.all(np.isfinite(first.states), axis=(1, 2)))) < MIN_FRAMES:
         if progress is not None:
@@ -65,8 +68,10 @@ def refine_rig(geom: Geometry, t: FloatArray, y: FloatArray, mask: NDArray[np.bo
         return Refined(first, "")
     shape = (n, geom.n_sensors, 3)
     usable = mask.reshape(shape)
-    relative = y.reshape(shape) - predict_readings(geom, np.zeros((k, 3)),
-                                                   options.model)  # change from rest
+    solver_y, kinds = clipped or (y, mask.astype(np.uint8))
+    rest = predict_readings(geom, np.zeros((k, 3)), options.model).reshape(1, -1)
+    relative = y.reshape(shape) - rest.reshape(1, -1, 3)  # change from rest
+    solver_relative = solver_y - rest
     noise = options.noise_ut or estimate_noise(y, mask)
     sd = np.radians(STATE_SD_DEG)
     priors = replace(default_priors(k), mcp_rad=sd, pip_rad=sd, abd_rad=sd)
@@ -81,13 +86,13 @@ def refine_rig(geom: Geometry, t: FloatArray, y: FloatArray, mask: NDArray[np.bo
                                  noise, priors, options.model, state_mean=states, anchored=True,
                                  bounds=(geom.lower, geom.upper))
         geom = cal.correction.apply(geom)
-        readings = (relative + predict_readings(geom, np.zeros((k, 3)), options.model)
-                    ).reshape(n, -1)
+        readings = solver_relative + predict_readings(geom, np.zeros((k, 3)),
+                                                      options.model).reshape(1, -1)
         # an estimate before the last only seeds the next bundle: repaired only in the last
         last = options if done == ROUNDS else replace(options, repair=False)
         result = estimate_sequence(compiled_model(geom, options.model), list(geom.fingers), t,
-                                   np.ascontiguousarray(np.where(mask, readings, 0.0)),
-                                   mask.astype(np.uint8), last, progress)
+                                   np.ascontiguousarray(np.where(kinds > 0, readings, 0.0)),
+                                   kinds, last, progress)
         residuals.append(float(np.nanmean(result.residual_ut)))
     steps = " → ".join(f"{r:.2f}" for r in residuals)
     return Refined(result, f"rig refined on this recording ({ROUNDS} rounds; "

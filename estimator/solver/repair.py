@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from estimator import _core, threads
+from estimator.solver.rows import READING, residuals
 from estimator.threads import Runner
 
 FloatArray = NDArray[np.float64]
@@ -157,7 +158,7 @@ def _objective(model: _core.Model, states: FloatArray, y: FloatArray, mask: Mask
     around frame `joint`, where a candidate's two half-tracks meet, are left out (for every
     track alike)."""
     predicted = model.predict(np.ascontiguousarray(states))
-    data = float(np.sum(np.where(mask.astype(bool), y - predicted, 0.0) ** 2)) / costs.noise_ut ** 2
+    data = float(np.sum(residuals(y, predicted, mask) ** 2)) / costs.noise_ut ** 2
     d2 = np.sum(np.diff(states, n=2, axis=0) ** 2, axis=1)
     d2[max(0, joint - 2):joint + 1] = 0.0
     pose = costs.pose_cost(states)
@@ -233,7 +234,7 @@ def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatAr
     init_cov = np.diag(np.concatenate([np.full(p, tracker.init_sigma ** 2),
                                        np.full(p, tracker.init_rate_sigma ** 2)]))
     # the smoothed states are held by the prior: their χ² is close to the number of readings
-    dof = mask.sum(axis=1).astype(float)
+    dof = np.sum(mask == READING, axis=1).astype(float)
     dt = float(np.median(np.diff(t))) if n_frames > 1 else tracker.nominal_dt
     sd, yield_, wide = (np.full(p, np.inf),) * 3 if pose_prior is None else pose_prior
     costs = _Costs(noise, 2.0 / 3.0 * tracker.accel_psd * dt ** 3, np.zeros(p), 1.0 / sd ** 2,
@@ -245,7 +246,7 @@ def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatAr
         tried: set[tuple[int, int]] = set()
         for _ in range(settings.rounds):
             predicted = model.predict(np.ascontiguousarray(states))
-            residual = np.where(mask.astype(bool), y - predicted, 0.0)
+            residual = residuals(y, predicted, mask)
             chi2 = np.sum(residual ** 2, axis=1) / noise ** 2
             segments = flagged_segments(chi2, dof, window, settings.z)
             if not segments:

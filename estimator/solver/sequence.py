@@ -13,6 +13,7 @@ from estimator.solver.noise import estimate_noise
 from estimator.solver.options import EstimateOptions
 from estimator.solver.repair import RepairSettings, repair
 from estimator.solver.result import EstimateResult, FrameStatus
+from estimator.solver.rows import READING, readings_only, residuals
 from estimator.solver.thesis import solve_thesis
 from estimator.timing import stage
 
@@ -47,7 +48,8 @@ def estimate_sequence(model: _core.Model, fingers: list[str], t: FloatArray, y: 
 
     model: the compiled model of the K fingers and N sensors; t (F,) s;
     y (F, 3N) calibrated readings with the background removed (µT, sensor axes);
-    mask (F, 3N) 1 where a reading is usable.
+    mask (F, 3N) what each row is (estimator.solver.rows): 1 where a reading is usable, 2 or 3
+    where a clipped axis says the field is at least or at most y there, else 0.
     """
     options = options.validate()
     n_frames, k = t.shape[0], model.n_fingers
@@ -55,13 +57,14 @@ def estimate_sequence(model: _core.Model, fingers: list[str], t: FloatArray, y: 
     mask = np.ascontiguousarray(mask, dtype=np.uint8)
     t = np.ascontiguousarray(t, dtype=float)
     if options.noise_ut is None:
-        options = replace(options, noise_ut=estimate_noise(y, mask.astype(bool)))
-    if options.method != "lm":
+        options = replace(options, noise_ut=estimate_noise(y, mask == READING))
+    if options.method != "lm":  # the thesis' methods know readings only
+        mask = readings_only(mask)
         states, status, cost = solve_thesis(model, y, mask, options, progress)
         reseeded = np.zeros(n_frames, dtype=bool)
     else:
         states, status, cost, reseeded = _track(model, t, y, mask, options, progress)
-    n_valid = mask.sum(axis=1)
+    n_valid = np.sum(mask == READING, axis=1)
     residual = np.sqrt(cost / np.maximum(n_valid, 1))
     failed = status == FrameStatus.FAILED
     states = states.reshape(n_frames, k, 3)
@@ -98,7 +101,7 @@ def _track(model: _core.Model, t: FloatArray, y: FloatArray, mask: NDArray[np.ui
     if smooth:
         # the smoothed states changed: recompute their residuals
         predicted = model.predict(np.ascontiguousarray(states_all))
-        cost_all = np.sum(np.where(mask.astype(bool), y - predicted, 0.0) ** 2, axis=1)
+        cost_all = np.sum(residuals(y, predicted, mask) ** 2, axis=1)
     else:
         cost_all = np.concatenate([p[2] for p in parts])
     return (states_all, np.concatenate([p[1] for p in parts]), cost_all,

@@ -15,7 +15,7 @@ def test_true_iron_calibration_recovers_the_earth_field(example_rig: Rig) -> Non
     sim = simulate(example_rig, motion, SimulationOptions(
         hard_iron_ut=40, soft_iron=0.03, earth_field_ut=48, orientation="figure8", imu=True))
     raw = sim.recording.raw
-    calibrated, ok = apply_iron(raw, np.isfinite(raw), sim.recording.sensor_ids, sim.iron)
+    calibrated, ok, _ = apply_iron(raw, np.isfinite(raw), sim.recording.sensor_ids, sim.iron)
     assert ok.all()
     np.testing.assert_allclose(np.linalg.norm(calibrated, axis=-1), 48.0, rtol=1e-9)
     # with the IMU quaternion the world field is the same vector in every frame

@@ -171,7 +171,8 @@ def test_missing_and_saturated_readings_are_left_out(glove: Glove) -> None:
     np.testing.assert_allclose(angles(live), batch.poses().angles, atol=1e-3)
     assert np.mean([p.status != "failed" for p in live]) >= 0.99
     assert mean_error(live, sim) < 3.0
-    # a saturated sensor (beyond its range_uT) counts as no reading
+    # an axis at its range_uT is no reading but a bound (test_saturation): clipped where the
+    # field is far weaker, it draws the magnets nearer than the sensor's absence does
     limit = glove.rig.sensors[1].range_ut
     assert limit is not None
     frame = rec.raw[100].copy()
@@ -183,8 +184,9 @@ def test_missing_and_saturated_readings_are_left_out(glove: Glove) -> None:
         est.reset()
         results.append(est.feed(2.0, raw, rec.quaternions[100] if rec.quaternions is not None
                                 else None))
-    np.testing.assert_array_equal(results[0].angles_deg, results[1].angles_deg)
-    assert results[0].residual_ut == results[1].residual_ut
+    assert all(p.status != "failed" for p in results)
+    flexion = [float(np.sum(p.angles_deg[:, :2])) for p in results]
+    assert flexion[1] > flexion[0] + 20.0
 
 
 def test_a_frame_without_readings_fails_and_the_next_recovers(glove: Glove) -> None:
