@@ -214,7 +214,9 @@ cdef class Tracker:
 
     def run(self, double[:, ::1] y, unsigned char[:, ::1] mask, double[::1] t, bint smooth,
             int commit):
-        """Estimate a block of F frames (y, mask: (F, n_out); t: (F,)).
+        """Estimate a block of F frames (y, mask: (F, n_out); t: (F,)). mask says what each
+        row is (estimator.solver.rows): a reading, a clipped axis's bound, or unused; n_valid
+        counts the readings.
 
         Returns (states (F, 3K), status (F,), data_cost (F,), n_valid (F,), reseeded (F,)).
         With `smooth`, the states are RTS-smoothed over the block. The filter state after frame

@@ -121,7 +121,10 @@ def test_the_field_floor_is_below_what_the_estimated_pass_leaves(example_rig: Ri
         noise_ut=0.5, earth_field_ut=50.0 if turning else 0.0,
         orientation="turning" if turning else "still", turning_deg=35.0, seed=2))
     geom = geometry(rig)
-    options = EstimateOptions(noise_ut=0.5)
+    # the one-finger ab/adduction Gaussian for all four: the neighbours' tighter core pulls this
+    # uncalibrated hand's static residual up (0.65 → 0.77 µT, past 2× the floor; the error
+    # falls 3.3° → 1.2°) and the skip is then left to the passes' comparison
+    options = EstimateOptions(noise_ut=0.5, neighbour_abd_deg=None)
     meas = measurements(rig, sim.recording, geom)
     n = sim.recording.n_frames
     y, mask = meas.y.reshape(n, -1), meas.usable.reshape(n, -1)
