@@ -71,10 +71,12 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
     mask = meas.usable.reshape(n, -1).astype(np.uint8)
     noise = estimate_noise(y, mask.astype(bool))
     # the gesture does not go past straight: its first guess keeps the thesis' bounds (with the
-    # wide ones, 4/8-harder seed 0's middle finger read 39° instead of about 90°)
+    # wide ones, 4/8-harder seed 0's middle finger read 39° instead of about 90°), and the
+    # one-finger 15° ab/ad Gaussian for every finger: on the caliper rig the neighbours' tight
+    # core pushes the misfit into the flexions (sample-real4x8 offline 2.10° → 3.21°)
     guess = estimate_sequence(compiled_model(thesis_bounded(geom)), list(geom.fingers), rec.t,
                               np.ascontiguousarray(y), np.ascontiguousarray(mask),
-                              EstimateOptions())
+                              EstimateOptions(neighbour_abd_deg=None))
     peak = np.degrees(np.nanmax(guess.states[:, :, 0], axis=0))
     weak = [f for f, p in zip(geom.fingers, peak, strict=True) if not p >= MIN_FLEXION_DEG]
     if weak:
