@@ -244,7 +244,7 @@ def _with_estimated_field(geom: Geometry, model: _core.Model, t: FloatArray, y: 
                           mask: NDArray[np.bool_], options: EstimateOptions,
                           progress: Progress | None, compare: bool, reason: str,
                           fit: FitCalibration | None,
-                          clipped: tuple[FloatArray, NDArray[np.uint8]] | None = None
+                          with_bounds: tuple[FloatArray, NDArray[np.uint8]] | None = None
                           ) -> tuple[EstimateResult, BackgroundMode, str]:
     """Estimate with the uniform field estimated; with `compare`, keep the static background
     (the fit's, or none) unless it leaves TURNING_RESIDUAL_RATIO times the residual. A still
@@ -252,7 +252,7 @@ def _with_estimated_field(geom: Geometry, model: _core.Model, t: FloatArray, y: 
     also soaks up calibration errors. The static pass runs first: when its residual is already
     below that ratio times what noise alone leaves with the field estimated, or times what a
     field fitted to each frame leaves on a sample of frames (_field_floor), the other two
-    passes cannot win and are skipped. clipped: y and the solver's mask with the clipped
+    passes cannot win and are skipped. with_bounds: y and the solver's mask with the clipped
     axes as bounds (Measurements.for_solver) for the static pass; the estimated field's
     passes use readings only."""
     fingers = list(geom.fingers)
@@ -261,7 +261,7 @@ def _with_estimated_field(geom: Geometry, model: _core.Model, t: FloatArray, y: 
     r_static = np.inf
     if compare:
         sigma = options.noise_ut or estimate_noise(y, mask)  # what the static pass would find
-        static_y, kinds = clipped or (y, mask.astype(np.uint8))
+        static_y, kinds = with_bounds or (y, mask.astype(np.uint8))
         static = estimate_sequence(model, fingers, t, static_y, kinds,
                                    replace(options, noise_ut=sigma), progress)
         r_static = float(np.nanmean(static.residual_ut))

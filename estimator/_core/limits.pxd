@@ -17,7 +17,7 @@ cdef enum:
     ST_BOUNDED = 1
     ST_FAILED = 2
 
-# what a row of the readings mask says (estimator.pipeline.Measurements.track_mask)
+# what a row of the readings mask says (estimator.solver.rows; estimator.pipeline.Measurements.for_solver)
 cdef enum:
     ROW_UNUSED = 0
     ROW_READING = 1

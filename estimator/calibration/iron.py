@@ -112,7 +112,7 @@ def apply_iron(raw: FloatArray, valid: NDArray[np.bool_], sensor_ids: list[str],
         clipped = np.zeros(raw.shape, dtype=np.int8)
     out = np.empty_like(raw)
     ok = np.empty_like(valid)
-    bound = np.zeros(raw.shape, dtype=np.int8)
+    direction = np.zeros(raw.shape, dtype=np.int8)
     for n, sid in enumerate(sensor_ids):
         if sid not in cal.sensors:  # dead during the figure-eight: not calibrated, not used
             out[:, n] = 0.0
@@ -128,5 +128,5 @@ def apply_iron(raw: FloatArray, valid: NDArray[np.bool_], sensor_ids: list[str],
         push = np.sign(s.soft_iron_inv)[None] * clipped[:, n, None, :]  # (F, 3, 3)
         up, down = np.any(push > 0, axis=-1), np.any(push < 0, axis=-1)
         whole = np.all(known[:, None, :] | ~uses[None], axis=-1)
-        bound[:, n] = np.where(~ok[:, n] & whole & (up != down), np.where(up, 1, -1), 0)
-    return out, ok, bound
+        direction[:, n] = np.where(~ok[:, n] & whole & (up != down), np.where(up, 1, -1), 0)
+    return out, ok, direction

@@ -53,11 +53,11 @@ def applies(geom: Geometry, fit: FitCalibration | None) -> bool:
 def refine_rig(geom: Geometry, t: FloatArray, y: FloatArray, mask: NDArray[np.bool_],
                first: EstimateResult, options: EstimateOptions,
                progress: Progress | None = None,
-               clipped: tuple[FloatArray, NDArray[np.uint8]] | None = None) -> Refined:
+               with_bounds: tuple[FloatArray, NDArray[np.uint8]] | None = None) -> Refined:
     """Refine the rig on this recording and estimate it again, ROUNDS times.
 
     y (F, 3N) µT with the fit's rest-anchored background removed, mask (F, 3N); first: the
-    estimate on the fitted rig; clipped: y and the solver's mask with the clipped axes as
+    estimate on the fitted rig; with_bounds: y and the solver's mask with the clipped axes as
     bounds (pipeline.Measurements.for_solver) for the estimates (the bundle uses readings
     only). Each round reports one pass over the frames to `progress`. With fewer than
     MIN_FRAMES estimated frames the first estimate is kept (message empty)."""
@@ -68,7 +68,7 @@ def refine_rig(geom: Geometry, t: FloatArray, y: FloatArray, mask: NDArray[np.bo
         return Refined(first, "")
     shape = (n, geom.n_sensors, 3)
     usable = mask.reshape(shape)
-    solver_y, kinds = clipped or (y, mask.astype(np.uint8))
+    solver_y, kinds = with_bounds or (y, mask.astype(np.uint8))
     rest = predict_readings(geom, np.zeros((k, 3)), options.model).reshape(1, -1)
     relative = y.reshape(shape) - rest.reshape(1, -1, 3)  # change from rest
     solver_relative = solver_y - rest

@@ -5,17 +5,17 @@ dropped, on simulated fists (truth from the simulator, checked against magpylib 
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pytest
 
 from estimator.calibration.iron import IronCalibration, SensorIron, apply_iron
-from estimator.model import compiled_model, geometry
+from estimator.model import Geometry, compiled_model, geometry
 from estimator.pipeline import clipped_raw, estimate_recording, measurements, usable_raw
 from estimator.rig import Rig
 from estimator.simulate import Simulation, SimulationOptions, make_motion, simulate
-from estimator.solver import EstimateOptions, estimate_sequence
+from estimator.solver import EstimateOptions, EstimateResult, estimate_sequence
 from estimator.solver.rows import AT_LEAST, AT_MOST, READING, UNUSED, readings_only, residuals
 from estimator.streaming import StreamingEstimator
 from tests.helpers import two_rows_of_four
@@ -50,63 +50,70 @@ def test_the_bound_holds_through_the_soft_iron() -> None:
     np.testing.assert_allclose(bound[0, 0, 2], true_field[2])
 
 
+@dataclass(frozen=True)
+class Fist:
+    """A simulated fist with its measurements: readings with the clipped axes as bounds (y,
+    kinds), the readings alone (plain), and the frames where some axis clipped."""
+
+    rig: Rig
+    sim: Simulation
+    geom: Geometry
+    y: np.ndarray
+    kinds: np.ndarray
+    plain: np.ndarray
+    clipped: np.ndarray
+
+    def estimate(self, y: np.ndarray, kinds: np.ndarray,
+                 options: EstimateOptions) -> EstimateResult:
+        return estimate_sequence(compiled_model(self.geom), list(self.geom.fingers),
+                                 self.sim.recording.t, y, kinds, options)
+
+    def error(self, angles: np.ndarray) -> float:
+        """Mean error (°) over MCP, PIP, ab/ad on the clipped frames of angles (F, K, 4)."""
+        err = np.abs(angles[:, :, [0, 1, 3]] - self.sim.truth.angles[:, :, [0, 1, 3]])
+        return float(np.nanmean(err[self.clipped]))
+
+
 @pytest.fixture(scope="module")
-def fist(example_rig: Rig) -> tuple[Rig, Simulation]:
+def fist(example_rig: Rig) -> Fist:
     rig = two_rows_of_four(example_rig)
     rig = replace(rig, sensors=tuple(replace(s, range_ut=RANGE_UT) for s in rig.sensors))
-    return rig, simulate(rig, make_motion("fist", 50.0, 6.0),
-                         SimulationOptions(noise_ut=0.5, seed=1))
-
-
-def test_clipped_axes_bound_a_fist(fist: tuple[Rig, Simulation]) -> None:
-    """Eight sensors at a 300 µT range, four fingers in a fist: about a quarter of the frames
-    clip. With the clipped axes as bounds the clipped frames are estimated clearly better than
-    with them dropped, and the estimated poses respect the bounds."""
-    rig, sim = fist
+    sim = simulate(rig, make_motion("fist", 50.0, 6.0), SimulationOptions(noise_ut=0.5, seed=1))
     geom = geometry(rig)
     meas = measurements(rig, sim.recording, geom)
     y, kinds = meas.for_solver()
-    clipped = np.any(kinds > READING, axis=1)
-    assert 0.1 < np.mean(clipped) < 0.5
-    model = compiled_model(geom)
+    return Fist(rig, sim, geom, y, kinds, meas.y.reshape(len(y), -1),
+                np.any(kinds > READING, axis=1))
+
+
+def test_clipped_axes_bound_a_fist(fist: Fist) -> None:
+    """Eight sensors at a 300 µT range, four fingers in a fist: about a quarter of the frames
+    clip. With the clipped axes as bounds the clipped frames are estimated clearly better than
+    with them dropped, and the estimated poses respect the bounds."""
+    assert 0.1 < np.mean(fist.clipped) < 0.5
     options = EstimateOptions(noise_ut=0.5)
-    truth = sim.truth.angles[:, :, [0, 1, 3]]
-
-    def error(readings: np.ndarray, rows: np.ndarray) -> tuple[float, np.ndarray]:
-        result = estimate_sequence(model, list(geom.fingers), sim.recording.t, readings, rows,
-                                   options)
-        err = np.abs(result.poses().angles[:, :, [0, 1, 3]] - truth)
-        return float(np.nanmean(err[clipped])), result.states.reshape(len(y), -1)
-
-    bounded, states = error(y, kinds)
-    dropped, _ = error(meas.y.reshape(len(y), -1), readings_only(kinds))
+    bounded_run = fist.estimate(fist.y, fist.kinds, options)
+    bounded = fist.error(bounded_run.poses().angles)
+    dropped = fist.error(fist.estimate(fist.plain, readings_only(fist.kinds), options)
+                         .poses().angles)
     assert bounded < 0.7 * dropped
-    short = residuals(y, model.predict(np.ascontiguousarray(states)), kinds)[kinds > READING]
-    assert np.percentile(np.abs(short), 90) < 5.0  # µT: the bounds are met, near enough
+    states = np.ascontiguousarray(bounded_run.states.reshape(len(fist.y), -1))
+    short = residuals(fist.y, compiled_model(fist.geom).predict(states), fist.kinds)
+    assert np.percentile(np.abs(short[fist.kinds > READING]), 90) < 5.0  # µT: met, near enough
 
     # the pipeline passes the bounds to the solver: the same error as the bounded run
-    whole = estimate_recording(rig, sim.recording, EstimateOptions(noise_ut=0.5),
-                               background="static")
-    err = np.abs(whole.poses().angles[:, :, [0, 1, 3]] - truth)
-    assert float(np.nanmean(err[clipped])) < 0.8 * dropped
+    whole = estimate_recording(fist.rig, fist.sim.recording, options, background="static")
+    assert fist.error(whole.poses().angles) < 0.8 * dropped
 
 
-def test_the_live_estimator_uses_the_bounds(fist: tuple[Rig, Simulation]) -> None:
+def test_the_live_estimator_uses_the_bounds(fist: Fist) -> None:
     """Frame by frame, the same fist: the clipped frames beat the causal filter with the
     clipped axes dropped."""
-    rig, sim = fist
-    geom = geometry(rig)
-    meas = measurements(rig, sim.recording, geom)
-    _, kinds = meas.for_solver()
-    clipped = np.any(kinds > READING, axis=1)
     options = EstimateOptions(noise_ut=0.5, prior="filter")
-    truth = sim.truth.angles[:, :, [0, 1, 3]]
-    dropped = estimate_sequence(compiled_model(geom), list(geom.fingers), sim.recording.t,
-                                meas.y.reshape(len(kinds), -1), readings_only(kinds), options)
-    e_dropped = float(np.nanmean(np.abs(dropped.poses().angles[:, :, [0, 1, 3]] - truth)[clipped]))
-    live = StreamingEstimator(rig, sim.recording.sensor_ids, options=options)
-    rec = sim.recording
+    dropped = fist.error(fist.estimate(fist.plain, readings_only(fist.kinds), options)
+                         .poses().angles)
+    live = StreamingEstimator(fist.rig, fist.sim.recording.sensor_ids, options=options)
+    rec = fist.sim.recording
     angles = np.array([live.feed(float(rec.t[f]), rec.raw[f]).angles_deg
                        for f in range(rec.n_frames)])
-    e_live = float(np.nanmean(np.abs(angles[:, :, [0, 1, 3]] - truth)[clipped]))
-    assert e_live < 0.85 * e_dropped
+    assert fist.error(angles) < 0.85 * dropped
