@@ -11,7 +11,9 @@ gloves' fits use a glide too). Each test recording is fed to
 clock; the CPU time of the feeding thread beside it, which other processes on the machine do
 not inflate), and the mean absolute error (°) over MCP, PIP, ab/adduction against the
 offline `estimate_recording` (smoother, rig refinement) on the same recording; for several
-fingers also per phase (how many fingers are bent: each alone, pairs, the fist).
+fingers also per phase (how many fingers are bent: each alone, pairs, the fist). The
+baseline in the same run: the live estimator without its look-back (the causal filter
+alone, estimator.solver.lookback).
 """
 
 from __future__ import annotations
@@ -84,10 +86,11 @@ def sample(folder: Path) -> Case:
                 read_poses(folder / "truth.csv").angles)
 
 
-def live(case: Case) -> Run:
+def live(case: Case, look_back: bool = True) -> Run:
     """Feed the test recording frame by frame, timing each call."""
     rec = case.test
-    est = StreamingEstimator(case.rig, rec.sensor_ids, iron=case.iron, fit=case.fit)
+    est = StreamingEstimator(case.rig, rec.sensor_ids, iron=case.iron, fit=case.fit,
+                             look_back=look_back)
     q = rec.quaternions
     wall, cpu, angles = [], [], []
     for f in range(rec.n_frames):
@@ -118,9 +121,11 @@ def errors(e: FloatArray) -> str:
 PHASES = ("open hand", "one finger", "two fingers", "three fingers", "all four")
 
 
-def phase_rows(truth: FloatArray, live_err: FloatArray, off_err: FloatArray) -> list[str]:
-    """Mean error live/offline per phase of the truth: how many fingers are bent (MCP or PIP
-    above 10°) — each finger alone, pairs, the fist — over every finger of those frames."""
+def phase_rows(truth: FloatArray, live_err: FloatArray, off_err: FloatArray,
+               alone_err: FloatArray) -> list[str]:
+    """Mean error live/offline (and live without the look-back) per phase of the truth: how
+    many fingers are bent (MCP or PIP above 10°) — each finger alone, pairs, the fist — over
+    every finger of those frames."""
     bent = np.sum(np.any(truth[:, :, :2] > 10.0, axis=2), axis=1)
     rows = []
     for count, label in enumerate(PHASES[:truth.shape[1] + 1]):
@@ -128,7 +133,8 @@ def phase_rows(truth: FloatArray, live_err: FloatArray, off_err: FloatArray) -> 
         if frames.any():
             rows.append(f"    {label:14s} {int(frames.sum()):5d} frames  live "
                         f"{np.nanmean(live_err[frames]):5.2f}  offline "
-                        f"{np.nanmean(off_err[frames]):5.2f}")
+                        f"{np.nanmean(off_err[frames]):5.2f}  (without the look-back "
+                        f"{np.nanmean(alone_err[frames]):5.2f})")
     return rows
 
 
@@ -148,6 +154,7 @@ def main() -> None:
           f"{'live mean MCP PIP abd':>22} {'offline mean MCP PIP abd':>25} {'bg':>11}  goal")
     for case in cases:
         run = live(case)
+        alone = live(case, look_back=False)  # the baseline: the causal filter alone
         off, off_bg, _ = offline(case)
         p = np.percentile(run.wall_ms, [50, 95, 99])
         cpu95 = float(np.percentile(run.cpu_ms, 95))
@@ -156,8 +163,11 @@ def main() -> None:
               f"{p[0]:5.2f}/{p[1]:5.2f}/{p[2]:5.2f}/{run.wall_ms.max():6.1f} {cpu95:7.2f} "
               f"{errors(run.error):>22} {errors(off):>25} {run.background + '/' + off_bg:>11}  "
               f"p95<{GOAL_P95_MS:g} {verdict}")
+        q = np.percentile(alone.wall_ms, [95, 99])
+        print(f"  {'without the look-back':20} {'':6} {'':5} {q[0]:5.2f}/{q[1]:5.2f}/"
+              f"{alone.wall_ms.max():6.1f} {'':7} {errors(alone.error):>22}")
         if case.truth.shape[1] > 1:
-            print("\n".join(phase_rows(case.truth, run.error, off)))
+            print("\n".join(phase_rows(case.truth, run.error, off, alone.error)))
 
 
 if __name__ == "__main__":

@@ -5,14 +5,17 @@ a whole recording: sensor selection and the saturation mask, the iron calibratio
 corrected rig and (thesis fits) scale factors, the background field, the field of
 magnet-wearing fingers that are not estimated; then one step of the compiled causal filter
 (prior 'filter': motion prior, ab/adduction pose prior, re-seeding from fresh starts when the
-χ² test suspects a wrong basin). Fed the frames of a recording, it gives what
+χ² test suspects a wrong basin), and the look-back (estimator.solver.lookback): when the last
+0.3 s fit badly, other branches are tracked over them and a clearly better one is taken, the
+repair's causal half. With `look_back=False`, fed the frames of a recording, it gives what
 `estimate_sequence` gives with prior 'filter' on the same calibrated readings (the tracker's
 state carries over between calls), to rounding: a (1, 3) and an (F, 3) matrix product in the
 iron calibration round differently by 1e-14 µT, which the solver's stopping tests can carry
 to a few hundredths of a degree. One deliberate difference: after a re-seed attempt that
 found nothing, RESEED_COOLDOWN_S make no other attempt (latency; see there).
 
-What it cannot do live: the RTS smoother and its repair ('smoother' runs as 'filter'), the
+What it cannot do live: the RTS smoother and the repair's look ahead ('smoother' runs as
+'filter'), the
 background field estimated along with the poses over a recording ('estimated'), and the rig
 refinement on the recording; those stay with the offline re-estimate.
 
@@ -47,10 +50,13 @@ from estimator.kinematics import full_angles
 from estimator.model import Geometry, compiled_model, geometry, thesis_bounded
 from estimator.pipeline import corrections, scaled_for_solver, sensor_scale
 from estimator.rig import Rig
+from estimator.solver.lookback import LookBack
 from estimator.solver.noise import estimate_noise
 from estimator.solver.options import EstimateOptions
 from estimator.solver.result import FrameStatus
+from estimator.solver.rows import residuals
 from estimator.solver.sequence import make_tracker
+from estimator.threads import serial
 
 FloatArray = NDArray[np.float64]
 LiveBackground = Literal["auto", "imu", "static", "none"]
@@ -93,13 +99,14 @@ class StreamingEstimator:
     rig's sensors that the device reports. `sensor_ids` is the device's order of the rows of
     `raw`; a rig sensor the device lacks is not used, a device sensor the rig lacks is an
     error. Attributes: fingers (rig order), background and message (the mode used and why),
-    noise_ut and noise_source (the σ the filter uses now, and where it came from)."""
+    noise_ut and noise_source (the σ the filter uses now, and where it came from), lookback
+    (its window and counters; None with look_back=False)."""
 
     def __init__(self, rig: Rig, sensor_ids: list[str], options: EstimateOptions | None = None,
                  *, iron: IronCalibration | None = None, fit: FitCalibration | None = None,
                  fingers: list[str] | None = None, background: LiveBackground = "auto",
                  noise_ut: float | None = None,
-                 reseed_cooldown: int | None = None) -> None:
+                 reseed_cooldown: int | None = None, look_back: bool = True) -> None:
         self._options = _live_options(options)
         used = _used_sensors(rig, sensor_ids)
         self._device_ids = list(sensor_ids)
@@ -133,6 +140,9 @@ class StreamingEstimator:
         self._cooldown_from_rate = reseed_cooldown is None  # RESEED_COOLDOWN_S once seen
         self._cooldown = RESEED_COOLDOWN_FRAMES if reseed_cooldown is None else reseed_cooldown
         self._tracker = self._new_tracker()
+        self.lookback = LookBack(self._model, self._options.seeds(),
+                                 self._options.pose_prior(self._model.n_fingers)) \
+            if look_back else None
 
     def _new_tracker(self) -> _core.Tracker:
         tracker = make_tracker(self._model, replace(self._options, noise_ut=self.noise_ut),
@@ -144,6 +154,8 @@ class StreamingEstimator:
         """Forget the filter's state (after a device drop): the next frame re-initialises
         from fresh starts. A noise level already fixed is kept."""
         self._tracker = self._new_tracker()
+        if self.lookback is not None:
+            self.lookback.clear()
         self._t_last = None
         if not self._noise_fixed:  # fourth differences must not span the gap
             self._noise_y.clear()
@@ -170,10 +182,22 @@ class StreamingEstimator:
             np.ascontiguousarray(solver_y), kinds, np.array([t]), False, 1)
         name = _STATUS[int(status[0])]
         failed = name == "failed"
-        angles = np.degrees(full_angles(states[0].reshape(-1, 3)))
+        state, swapped = states[0], False
         residual = math.sqrt(float(cost[0]) / max(int(n_valid[0]), 1))
+        if self.lookback is not None and failed:
+            self.lookback.clear()  # the window must not span the gap
+        elif self.lookback is not None:
+            looked = self.lookback.after_frame(serial, self._tracker, t, solver_y[0], kinds[0],
+                                               state)
+            swapped = looked is not state
+            if swapped:  # a better branch (from fresh starts, like a re-seed): its residual
+                predicted = self._model.predict(np.ascontiguousarray(looked[None]))
+                residual = math.sqrt(float(np.sum(residuals(solver_y, predicted, kinds) ** 2))
+                                     / max(int(n_valid[0]), 1))
+                state = looked
+        angles = np.degrees(full_angles(state.reshape(-1, 3)))
         return LivePose(t, list(self.fingers), np.full_like(angles, np.nan) if failed else angles,
-                        name, math.nan if failed else residual, bool(reseeded[0]))
+                        name, math.nan if failed else residual, bool(reseeded[0]) or swapped)
 
     def _validate(self, t: float, raw: FloatArray, quaternion: FloatArray | None
                   ) -> tuple[float, FloatArray, FloatArray | None]:

@@ -32,7 +32,8 @@ class _Threads:
         return list(self.pool.map(fn, items))
 
 
-def _serial(fn: Callable[[T], R], items: Sequence[T]) -> list[R]:
+def serial(fn: Callable[[T], R], items: Sequence[T]) -> list[R]:
+    """A Runner on the calling thread (live use: one session, one core)."""
     return [fn(item) for item in items]
 
 
@@ -40,7 +41,7 @@ def _serial(fn: Callable[[T], R], items: Sequence[T]) -> list[R]:
 def runner() -> Iterator[Runner]:
     """A Runner over WORKERS threads (no thread with one)."""
     if WORKERS == 1:
-        yield _serial
+        yield serial
         return
     with ThreadPoolExecutor(WORKERS) as pool:
         yield _Threads(pool)

@@ -220,6 +220,20 @@ class _Segment:
         return out
 
 
+def scoring(model: _core.Model, tracker: _core.Tracker, dt: float,
+            pose_prior: tuple[FloatArray, FloatArray, FloatArray] | None
+            ) -> tuple[FloatArray, _Costs]:
+    """What a candidate track starts with and is scored by: the initial covariance (6K, 6K)
+    of a track from a fresh state, and the costs at frame interval dt (s) (see repair)."""
+    p = 3 * model.n_fingers
+    init_cov = np.diag(np.concatenate([np.full(p, tracker.init_sigma ** 2),
+                                       np.full(p, tracker.init_rate_sigma ** 2)]))
+    sd, yield_, wide = (np.full(p, np.inf),) * 3 if pose_prior is None else pose_prior
+    costs = _Costs(tracker.noise_ut, 2.0 / 3.0 * tracker.accel_psd * dt ** 3, np.zeros(p),
+                   1.0 / sd ** 2, yield_, 1.0 / wide ** 2, *model.soft_lower())
+    return init_cov, costs
+
+
 def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatArray, mask: Mask,
            states: FloatArray, seeds: FloatArray, settings: RepairSettings,
            pose_prior: tuple[FloatArray, FloatArray, FloatArray] | None = None
@@ -231,14 +245,10 @@ def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatAr
     p = states.shape[1]
     n_frames = states.shape[0]
     states = states.copy()
-    init_cov = np.diag(np.concatenate([np.full(p, tracker.init_sigma ** 2),
-                                       np.full(p, tracker.init_rate_sigma ** 2)]))
     # the smoothed states are held by the prior: their χ² is close to the number of readings
     dof = np.sum(mask == READING, axis=1).astype(float)
     dt = float(np.median(np.diff(t))) if n_frames > 1 else tracker.nominal_dt
-    sd, yield_, wide = (np.full(p, np.inf),) * 3 if pose_prior is None else pose_prior
-    costs = _Costs(noise, 2.0 / 3.0 * tracker.accel_psd * dt ** 3, np.zeros(p), 1.0 / sd ** 2,
-                   yield_, 1.0 / wide ** 2, *model.soft_lower())
+    init_cov, costs = scoring(model, tracker, dt, pose_prior)
     window = max(3, round(settings.window_s / dt))
     pad = max(3, round(settings.pad_s / dt))
     with threads.runner() as run:  # the candidates side by side

@@ -82,7 +82,7 @@ def test_frames_fed_one_by_one_give_the_offline_filter(glove: Glove,
                                                        ) -> None:
     rec = glove.test.recording
     est = StreamingEstimator(glove.rig, rec.sensor_ids, FILTER, iron=glove.iron, fit=glove.fit,
-                             background=background)
+                             background=background, look_back=False)
     assert est.background == background
     live = feed_all(est, rec)
     # the live estimator pauses re-seeding longer after a fruitless attempt (latency); with the
