@@ -1,54 +1,31 @@
-"""The `maghand` command line: simulate, calibrate, estimate.
+"""The `maghand` command line: simulate, calibrate, estimate (estimator.cli.app).
 
-Bad input ends with a one-line message naming the file and the problem, and exit status 2.
+This package imports nothing heavy: numpy, SciPy and the compiled core take a second or two
+to load, and a Ctrl-C in that time ends with "interrupted" and exit status 130 like one later,
+not with a traceback.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-import warnings
 from collections.abc import Sequence
 
-import numpy as np
-
-from estimator import __version__
-from estimator.cli import calibrate as calibrate_cmd
-from estimator.cli import estimate as estimate_cmd
-from estimator.cli import simulate as simulate_cmd
-from estimator.errors import InputError
-
 EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="maghand", description="MagHand: finger joint angles from fingertip magnets.")
-    parser.add_argument("--version", action="version", version=f"maghand {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    simulate_cmd.add_parser(sub)
-    calibrate_cmd.add_parser(sub)
-    estimate_cmd.add_parser(sub)
-    return parser
+    """The command line's parser, with every command."""
+    from estimator.cli.app import build_parser as build
+    return build()
 
 
 def main(argv: Sequence[str] | None = None, parser: argparse.ArgumentParser | None = None) -> int:
     """Run a command; `parser` lets a front end (the server's `maghand`) add its own."""
-    parser = parser or build_parser()
-    args = parser.parse_args(argv)
     try:
-        # what the user reads is the summary and the warnings written for them, not numpy's
-        with np.errstate(all="ignore"), warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            code: int = args.run(args)
-    except InputError as exc:
-        print(f"maghand: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        from estimator.cli.app import run
     except KeyboardInterrupt:
         print("maghand: interrupted", file=sys.stderr)
-        return 130
-    return code
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+        return EXIT_INTERRUPTED
+    return run(argv, parser)
