@@ -112,6 +112,7 @@ class StreamingEstimator:
         self._device_ids = list(sensor_ids)
         self._index = np.array([sensor_ids.index(s) for s in used], dtype=np.intp)
         if fit is not None:
+            fit = fit.for_live()  # the glide-refined rig where the fit has one
             rig = apply_fit_to_rig(rig, fit)
         # uncalibrated, the thesis' bounds (pipeline.estimate_recording says why)
         self._geom = geometry(rig, fingers, used) if fit is not None \

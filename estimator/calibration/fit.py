@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
@@ -9,6 +11,7 @@ from scipy.spatial.transform import Rotation
 from estimator.calibration.gesture import FitCalibration, segment_gesture
 from estimator.calibration.glide import glide_frames
 from estimator.calibration.iron import IronCalibration
+from estimator.calibration.live_rig import live_fit
 from estimator.calibration.selfcal import Priors, default_priors, self_calibrate
 from estimator.errors import InputError
 from estimator.io.recording import Recording
@@ -107,6 +110,7 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
                                      "the glide needs at least two sensors per finger"}
         glide = None
     chosen = priors or default_priors(geom.n_fingers, glide is not None)
+    glide_used: Recording | None = None  # the glide, once its poses are kept in the fit
     readings, usable, states = meas.y[used], meas.usable[used], np.nan_to_num(guess.states[used])
     means = widths = None
     if glide is not None:
@@ -133,6 +137,7 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
                              np.nan_to_num(guess.states[used]), background_h, noise, chosen)
     elif glide is not None:
         common["glide"] = {**held.summary, "used": True}
+        glide_used = glide
     if cal.residual_ut > 5.0 * noise + 1.0:
         raise InputError(rec.source, f"the gesture does not fit the rig (residual "
                          f"{cal.residual_ut:.2f} µT against noise {noise:.2f} µT): wrong "
@@ -158,9 +163,12 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
              }
     positions = {sid: _triple(fixed.sensor_positions[i]) for i, sid in enumerate(geom.sensor_ids)
                  if np.any(cal.correction.sensor_delta[i] != 0)}
-    return FitCalibration(cal.correction.gain, cal.correction.background_h, sensor_bg,
-                          fingers, world, extra, sensor_positions=positions,
-                          sensor_background=anchoring)
+    fit = FitCalibration(cal.correction.gain, cal.correction.background_h, sensor_bg,
+                         fingers, world, extra, sensor_positions=positions,
+                         sensor_background=anchoring)
+    if glide_used is not None:
+        fit = replace(fit, live=live_fit(rig, fit, glide_used, live, iron))
+    return fit
 
 
 def _uniform_backgrounds(geom: Geometry, background_h: FloatArray) -> dict[str, FloatArray]:

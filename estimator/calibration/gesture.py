@@ -19,7 +19,10 @@ fit.json keys (version 1):
 - "fingers": {name: {"mcp_mm": [...], "bones_mm": [...], "magnet_offset_mm": [...]}} — the
   corrected hand dimensions and magnet mounting offsets (as in the rig file);
 - "identifiability": {parameter: {"value", "sd", "prior_sd"}}; "residual_uT";
-- "segments": {"rest": [t0, t1], "bends": [[t0, t1], ...]}.
+- "segments": {"rest": [t0, t1], "bends": [[t0, t1], ...]};
+- "live" (optional; a self-calibration from a gesture and a tendon glide, several fingers):
+  {"source", "gain", "sensors", "fingers"} — the rig refined on the glide, which the live
+  estimator runs on (estimator.calibration.live_rig); its keys mean what the fit's own do.
 """
 
 from __future__ import annotations
@@ -42,6 +45,8 @@ from estimator.rig import Finger, Rig, check_finger_mm
 FloatArray = NDArray[np.float64]
 
 FIT_VERSION = 1  # the fit.json layout this program writes and reads
+#: the keys of fit.json's "live" object: what the glide-refined rig changes
+LIVE_KEYS = ("gain", "sensors", "fingers")
 MIN_REST_S = 1.0
 MAX_REST_SPREAD_UT = 3.0  # sd of a sensor's readings while the hand should be still
 
@@ -114,6 +119,12 @@ class FitCalibration:
     sensor_scale: dict[str, FloatArray] = field(default_factory=dict)
     sensor_positions: dict[str, tuple[float, float, float]] = field(default_factory=dict)  # m
     sensor_background: str = "uniform"  # or "rest": anchored at each sensor's rest reading
+    live: FitCalibration | None = None  # the rig refined on the tendon glide, for live use
+
+    def for_live(self) -> FitCalibration:
+        """What the live estimator runs on: the glide-refined fit where there is one
+        (estimator.calibration.live_rig), else this fit."""
+        return self.live or self
 
     def to_dict(self) -> dict[str, Any]:
         sensors: dict[str, dict[str, list[float]]] = {
@@ -133,6 +144,10 @@ class FitCalibration:
                                            for name, f in self.fingers.items()}}
         if self.earth_field_world_ut is not None:
             out["earth_field_world_uT"] = [round(float(v), 4) for v in self.earth_field_world_ut]
+        if self.live is not None:
+            full = self.live.to_dict()
+            out["live"] = {"source": self.live.extra.get("live_source", ""),
+                           **{key: full[key] for key in LIVE_KEYS}}
         return out
 
 
@@ -218,8 +233,19 @@ def fit_from_dict(data: dict[str, Any], source: str, sensor_ids: list[str],
         raise InputError(source, "key 'sensor_background' must be 'uniform' or 'rest', not "
                          f"{anchoring!r}")
     kept = {k: data[k] for k in ("noise_uT", "residual_uT") if isinstance(data.get(k), int | float)}
-    return FitCalibration(float(gain), background, backgrounds, dims, world, kept, method, scales,
-                          positions, anchoring)
+    fit = FitCalibration(float(gain), background, backgrounds, dims, world, kept, method, scales,
+                         positions, anchoring)
+    if "live" not in data:
+        return fit
+    live = data["live"]
+    if not isinstance(live, dict) or any(key not in live for key in LIVE_KEYS):
+        raise InputError(source, f"key 'live' must be an object with keys {', '.join(LIVE_KEYS)}")
+    # the live rig differs from the fit only in these keys: read as a fit of its own
+    inner = {**{k: v for k, v in data.items() if k != "live"},
+             **{key: live[key] for key in LIVE_KEYS}}
+    parsed = fit_from_dict(inner, f"{source}, key 'live'", sensor_ids, fingers)
+    about = live.get("source", "")
+    return replace(fit, live=replace(parsed, extra={**parsed.extra, "live_source": str(about)}))
 
 
 def apply_fit_to_rig(rig: Rig, fit: FitCalibration) -> Rig:

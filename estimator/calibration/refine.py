@@ -38,10 +38,12 @@ STATE_SD_DEG = 3.0
 
 @dataclass(frozen=True)
 class Refined:
-    """The last estimate and a line for the user (empty when the rig was not refined)."""
+    """The last estimate, a line for the user (empty when the rig was not refined) and the
+    refined geometry (None when it was not)."""
 
     result: EstimateResult
     message: str
+    geometry: Geometry | None = None
 
 
 def applies(geom: Geometry, fit: FitCalibration | None) -> bool:
@@ -96,4 +98,4 @@ def refine_rig(geom: Geometry, t: FloatArray, y: FloatArray, mask: NDArray[np.bo
         residuals.append(float(np.nanmean(result.residual_ut)))
     steps = " → ".join(f"{r:.2f}" for r in residuals)
     return Refined(result, f"rig refined on this recording ({ROUNDS} rounds; "
-                                 f"mean residual {steps} µT)")
+                           f"mean residual {steps} µT)", geom)

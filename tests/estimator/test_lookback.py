@@ -3,45 +3,17 @@ left within a window, at a bounded cost, and a glove the model fits is not distu
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from estimator.calibration.fit import calibrate_fit
-from estimator.calibration.gesture import FitCalibration
 from estimator.io.recording import Recording
 from estimator.rig import Rig
 from estimator.simulate import Simulation, SimulationOptions, make_motion, simulate
-from estimator.simulate.simulator import draw_glove
 from estimator.solver.lookback import LookBackSettings
 from estimator.streaming import LivePose, StreamingEstimator
-from tests.helpers import two_rows_of_four
-
-FOUR = ("index", "middle", "ring", "pinky")
-#: a self-calibrated glove: caliper errors, off-axis magnets, remanence 4 % low
-IMPERFECT = SimulationOptions(noise_ut=0.5, caliper_error_mm=3.0, magnet_offset_mm=3.0,
-                              remanence_scale=0.96, seed=0)
-
-
-@dataclass(frozen=True)
-class Glove:
-    rig: Rig  # as measured by a caliper
-    fit: FitCalibration
-    test: Simulation
-
-
-@pytest.fixture(scope="module")
-def glove(example_rig: Rig) -> Glove:
-    """Four fingers on two rows of four sensors, fitted from a gesture and a tendon glide;
-    then an ordinary session, where the filter credits some flexions to a neighbour."""
-    rig = replace(two_rows_of_four(example_rig), magnets_on=FOUR)
-    measured = draw_glove(rig, IMPERFECT).measured_rig
-    gesture = simulate(rig, make_motion("gesture", 50.0, 14.0), IMPERFECT).recording
-    glide = simulate(rig, make_motion("glide", 50.0), IMPERFECT).recording
-    fit = calibrate_fit(measured, gesture, None, glide=glide)
-    test = simulate(rig, make_motion("session", 50.0, 15.0), IMPERFECT)
-    return Glove(measured, fit, test)
+from tests.helpers import FOUR, Glove, two_rows_of_four
 
 
 def feed_all(est: StreamingEstimator, rec: Recording) -> list[LivePose]:
@@ -53,7 +25,8 @@ def mean_error(poses: list[LivePose], sim: Simulation) -> float:
     return float(np.nanmean(np.abs(angles - sim.truth.angles)[:, :, [0, 1, 3]]))
 
 
-def test_a_wrong_branch_is_left_live(glove: Glove) -> None:
+def test_a_wrong_branch_is_left_live(four_fingers: Glove) -> None:
+    glove = four_fingers
     rec = glove.test.recording
     alone = StreamingEstimator(glove.rig, rec.sensor_ids, fit=glove.fit, look_back=False)
     assert alone.lookback is None
