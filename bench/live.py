@@ -12,8 +12,9 @@ clock; the CPU time of the feeding thread beside it, which other processes on th
 not inflate), and the mean absolute error (°) over MCP, PIP, ab/adduction against the
 offline `estimate_recording` (smoother, rig refinement) on the same recording; for several
 fingers also per phase (how many fingers are bent: each alone, pairs, the fist). The
-baseline in the same run: the live estimator without its look-back (the causal filter
-alone, estimator.solver.lookback).
+baselines in the same run: the live estimator without its look-back (the causal filter
+alone, estimator.solver.lookback), and with it on the fit's own rig instead of the one refined
+on the tendon glide (estimator.calibration.live_rig).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -86,10 +87,12 @@ def sample(folder: Path) -> Case:
                 read_poses(folder / "truth.csv").angles)
 
 
-def live(case: Case, look_back: bool = True) -> Run:
-    """Feed the test recording frame by frame, timing each call."""
+def live(case: Case, look_back: bool = True, live_rig: bool = True) -> Run:
+    """Feed the test recording frame by frame, timing each call; without `live_rig`, on the
+    fit's own rig rather than the one refined on the glide (estimator.calibration.live_rig)."""
     rec = case.test
-    est = StreamingEstimator(case.rig, rec.sensor_ids, iron=case.iron, fit=case.fit,
+    fit = case.fit if live_rig or case.fit is None else replace(case.fit, live=None)
+    est = StreamingEstimator(case.rig, rec.sensor_ids, iron=case.iron, fit=fit,
                              look_back=look_back)
     q = rec.quaternions
     wall, cpu, angles = [], [], []
@@ -122,8 +125,8 @@ PHASES = ("open hand", "one finger", "two fingers", "three fingers", "all four")
 
 
 def phase_rows(truth: FloatArray, live_err: FloatArray, off_err: FloatArray,
-               alone_err: FloatArray) -> list[str]:
-    """Mean error live/offline (and live without the look-back) per phase of the truth: how
+               alone_err: FloatArray, own_err: FloatArray) -> list[str]:
+    """Mean error live/offline (and the baselines) per phase of the truth: how
     many fingers are bent (MCP or PIP above 10°) — each finger alone, pairs, the fist — over
     every finger of those frames."""
     bent = np.sum(np.any(truth[:, :, :2] > 10.0, axis=2), axis=1)
@@ -134,7 +137,8 @@ def phase_rows(truth: FloatArray, live_err: FloatArray, off_err: FloatArray,
             rows.append(f"    {label:14s} {int(frames.sum()):5d} frames  live "
                         f"{np.nanmean(live_err[frames]):5.2f}  offline "
                         f"{np.nanmean(off_err[frames]):5.2f}  (without the look-back "
-                        f"{np.nanmean(alone_err[frames]):5.2f})")
+                        f"{np.nanmean(alone_err[frames]):5.2f}, on the fit's own rig "
+                        f"{np.nanmean(own_err[frames]):5.2f})")
     return rows
 
 
@@ -154,7 +158,8 @@ def main() -> None:
           f"{'live mean MCP PIP abd':>22} {'offline mean MCP PIP abd':>25} {'bg':>11}  goal")
     for case in cases:
         run = live(case)
-        alone = live(case, look_back=False)  # the baseline: the causal filter alone
+        alone = live(case, look_back=False)  # the baselines: the causal filter alone,
+        own = live(case, live_rig=False)  # and the look-back on the fit's own rig
         off, off_bg, _ = offline(case)
         p = np.percentile(run.wall_ms, [50, 95, 99])
         cpu95 = float(np.percentile(run.cpu_ms, 95))
@@ -166,8 +171,10 @@ def main() -> None:
         q = np.percentile(alone.wall_ms, [95, 99])
         print(f"  {'without the look-back':20} {'':6} {'':5} {q[0]:5.2f}/{q[1]:5.2f}/"
               f"{alone.wall_ms.max():6.1f} {'':7} {errors(alone.error):>22}")
+        if case.fit is not None and case.fit.live is not None:
+            print(f"  {'on the fit own rig':20} {'':6} {'':25} {'':7} {errors(own.error):>22}")
         if case.truth.shape[1] > 1:
-            print("\n".join(phase_rows(case.truth, run.error, off, alone.error)))
+            print("\n".join(phase_rows(case.truth, run.error, off, alone.error, own.error)))
 
 
 if __name__ == "__main__":
