@@ -8,8 +8,9 @@ branches are taken from multistart solves at the window's worst frame and tracke
 window's start and forward to the newest frame; a candidate that fits the window clearly
 better than the filter's own branch tracked the same way, and is more probable as a whole
 (repair's scoring), replaces the filter's state, so the next poses continue from it. After a
-look, LookBack waits a window before the next one, so a glove the model fits less well costs
-one look per window at most (a look: about 100 solves and a few short tracks).
+look, LookBack waits a window before the next one, twice as long after each look in a row
+that found nothing (up to 8 windows), so a glove the model fits less well is not searched
+again and again (a look: about 100 solves and a few short tracks).
 """
 
 from __future__ import annotations
@@ -33,6 +34,8 @@ from estimator.solver.rows import READING, residuals
 from estimator.threads import Runner
 
 FloatArray = NDArray[np.float64]
+#: the longest pause after fruitless looks, in powers of two of the window (0.3 s → 2.4 s)
+MAX_BACKOFF = 3
 
 
 @dataclass(frozen=True)
@@ -63,6 +66,7 @@ class LookBack:
         self.settings = settings or LookBackSettings()
         self._frames: deque[tuple[float, FloatArray, NDArray[np.uint8], FloatArray]] = deque()
         self._wait = 0
+        self._fruitless = 0  # looks in a row that found no better branch
         self.looks = 0  # work counters, for benchmarks
         self.taken = 0
 
@@ -94,12 +98,17 @@ class LookBack:
         chi2 = np.sum(residuals(ys, self._model.predict(states), masks) ** 2, axis=1) / noise ** 2
         dof = float(np.sum(masks == READING))
         if float(np.sum(chi2)) - dof <= self.settings.z * np.sqrt(2.0 * max(dof, 1.0)):
+            self._fruitless = 0
             return state
-        self._wait = window
+        # a fruitless look says the window's misfit is the model's, not a wrong branch: each
+        # one in a row doubles the pause, up to 2**MAX_BACKOFF windows
+        self._wait = window << min(self._fruitless, MAX_BACKOFF)
         self.looks += 1
         better = self._look(run, tracker, ts, ys, masks, states, chi2)
         if better is None:
+            self._fruitless += 1
             return state
+        self._fruitless = 0
         self.taken += 1
         self._frames.clear()  # the window's poses were the old branch's
         return better

@@ -11,9 +11,10 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
-#: a viewer that falls this far behind (2 s at 100 Hz) loses its oldest messages (it sees the
-#: gap in `seq`), so its lag stays bounded instead of growing while it catches up
-QUEUE_SIZE = 200
+#: a viewer that falls this far behind (1 s at 50 Hz) loses its oldest poses (it sees the gap
+#: in `seq`), so its lag stays bounded instead of growing while it catches up: a busy browser
+#: 200 messages behind showed a glove's drop 20 s late
+QUEUE_SIZE = 50
 CLOSE = {"event": "closed"}
 
 
@@ -29,9 +30,15 @@ class Subscriber:
 
 
 def deliver(sub: Subscriber, message: dict[str, Any]) -> None:
-    """Queue a message, dropping the viewer's oldest one when it is full."""
+    """Queue a message; when the viewer's queue is full its oldest pose goes. Events (a device
+    drop and return, a mark, "behind") are kept: the page lists every one, and a slow browser
+    that missed "device_lost" would never show that the glove dropped."""
     if sub.queue.full():
-        sub.queue.get_nowait()
+        held = [sub.queue.get_nowait() for _ in range(sub.queue.qsize())]
+        oldest_pose = next((i for i, m in enumerate(held) if "event" not in m), 0)
+        del held[oldest_pose]
+        for kept in held:
+            sub.queue.put_nowait(kept)
         sub.dropped += 1
     sub.queue.put_nowait(message)
 

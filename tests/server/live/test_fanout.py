@@ -1,5 +1,5 @@
 """The fan-out hub: every viewer gets every message in order; a slow viewer loses its oldest
-messages, nobody else's; closing a share ends only its viewers."""
+poses, never an event, and nobody else's; closing a share ends only its viewers."""
 
 from __future__ import annotations
 
@@ -22,6 +22,23 @@ def test_slow_viewer_loses_only_its_oldest_messages() -> None:
         assert slow.dropped == 50 and slow.queue.qsize() == QUEUE_SIZE
         assert (await slow.queue.get())["seq"] == 50  # the newest QUEUE_SIZE remain
         assert other.queue.empty()
+    asyncio.run(run())
+
+
+def test_a_slow_viewer_keeps_every_event() -> None:
+    async def run() -> None:
+        hub = Hub()
+        slow = hub.subscribe("r")
+        hub.publish("r", {"seq": 0})
+        hub.publish("r", {"event": "device_lost"})
+        for seq in range(1, 2 * QUEUE_SIZE):
+            hub.publish("r", {"seq": seq})
+        hub.publish("r", {"event": "device_resumed"})
+        items = [slow.queue.get_nowait() for _ in range(slow.queue.qsize())]
+        assert len(items) == QUEUE_SIZE and slow.dropped == QUEUE_SIZE + 2  # of 2 Q + 2
+        assert items[0] == {"event": "device_lost"} and items[-1] == {"event": "device_resumed"}
+        seqs = [m["seq"] for m in items[1:-1]]  # the newest poses, in order
+        assert seqs == list(range(2 * QUEUE_SIZE - len(seqs), 2 * QUEUE_SIZE))
     asyncio.run(run())
 
 
