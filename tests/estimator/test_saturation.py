@@ -108,11 +108,12 @@ def test_clipped_axes_bound_a_fist(fist: Fist) -> None:
 
 def test_the_live_estimator_uses_the_bounds(fist: Fist) -> None:
     """Frame by frame, the same fist: the clipped frames beat the causal filter with the
-    clipped axes dropped."""
+    clipped axes dropped (both without the look-back, which is not what is compared here)."""
     options = EstimateOptions(noise_ut=0.5, prior="filter")
     dropped = fist.error(fist.estimate(fist.plain, readings_only(fist.kinds), options)
                          .poses().angles)
-    live = StreamingEstimator(fist.rig, fist.sim.recording.sensor_ids, options=options)
+    live = StreamingEstimator(fist.rig, fist.sim.recording.sensor_ids, options=options,
+                              look_back=False)
     rec = fist.sim.recording
     angles = np.array([live.feed(float(rec.t[f]), rec.raw[f]).angles_deg
                        for f in range(rec.n_frames)])
