@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from estimator.calibration.gesture import FitCalibration, segment_gesture
+from estimator.calibration.gesture import FitCalibration, fingers_of, segment_gesture, triple
 from estimator.calibration.glide import glide_frames
 from estimator.calibration.iron import IronCalibration
 from estimator.calibration.live_rig import live_fit
@@ -24,7 +24,7 @@ from estimator.model import (
     uniform_basis,
 )
 from estimator.pipeline import Measurements, measurements
-from estimator.rig import Finger, Rig
+from estimator.rig import Rig
 from estimator.solver import EstimateOptions, estimate_sequence
 from estimator.solver.noise import estimate_noise
 
@@ -151,9 +151,7 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
         open_fit = predict_readings(fixed, np.zeros((geom.n_fingers, 3)))
         sensor_bg.update({sid: rest[i] - open_fit[i] for i, sid in enumerate(geom.sensor_ids)})
     world = _world_field(rec, segments.rest, cal.correction.background_h)
-    fingers = {name: Finger(name, _triple(fixed.mcp[i]), _triple(fixed.bones[i]),
-                            _triple(fixed.magnet_offset[i]))
-               for i, name in enumerate(geom.fingers)}
+    fingers = fingers_of(fixed)
     extra = {**common, "residual_uT": round(cal.residual_ut, 4),
              "identifiability": {k: {"value": round(float(v), 4), "sd": round(float(s), 4),
                                      "prior_sd": None if not np.isfinite(p) else round(float(p), 4),
@@ -161,7 +159,7 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
                                         for group, sds in cal.group_sd.items()}}
                                  for k, (v, s, p) in cal.parameters.items()},
              }
-    positions = {sid: _triple(fixed.sensor_positions[i]) for i, sid in enumerate(geom.sensor_ids)
+    positions = {sid: triple(fixed.sensor_positions[i]) for i, sid in enumerate(geom.sensor_ids)
                  if np.any(cal.correction.sensor_delta[i] != 0)}
     fit = FitCalibration(cal.correction.gain, cal.correction.background_h, sensor_bg,
                          fingers, world, extra, sensor_positions=positions,
@@ -205,7 +203,3 @@ def _thesis_scales(geom: Geometry, y: FloatArray, usable: NDArray[np.bool_],
 
 def _rounded(value: float) -> float | None:
     return round(float(value), 4) if np.isfinite(value) else None
-
-
-def _triple(v: FloatArray) -> tuple[float, float, float]:
-    return (float(v[0]), float(v[1]), float(v[2]))

@@ -248,6 +248,19 @@ def fit_from_dict(data: dict[str, Any], source: str, sensor_ids: list[str],
     return replace(fit, live=replace(parsed, extra={**parsed.extra, "live_source": str(about)}))
 
 
+def fingers_of(geom: Geometry) -> dict[str, Finger]:
+    """The hand dimensions and magnet offsets (SI) of a corrected geometry, as a fit keeps
+    them: the inverse of apply_fit_to_rig for the fingers."""
+    return {name: Finger(name, triple(geom.mcp[i]), triple(geom.bones[i]),
+                         triple(geom.magnet_offset[i]))
+            for i, name in enumerate(geom.fingers)}
+
+
+def triple(v: FloatArray) -> tuple[float, float, float]:
+    """A 3-vector as the plain floats the rig's and the fit's records hold."""
+    return (float(v[0]), float(v[1]), float(v[2]))
+
+
 def apply_fit_to_rig(rig: Rig, fit: FitCalibration) -> Rig:
     """The rig with the fitted hand dimensions and sensor positions, and the gain folded
     into the remanence."""

@@ -21,12 +21,18 @@ from dataclasses import replace
 import numpy as np
 
 from estimator.calibration import refine
-from estimator.calibration.gesture import FitCalibration, apply_fit_to_rig, background_readings
+from estimator.calibration.gesture import (
+    FitCalibration,
+    apply_fit_to_rig,
+    background_readings,
+    fingers_of,
+    triple,
+)
 from estimator.calibration.iron import IronCalibration
 from estimator.io.recording import Recording
 from estimator.model import compiled_model, geometry, predict_readings
 from estimator.pipeline import measurements, scaled_for_solver
-from estimator.rig import Finger, Rig
+from estimator.rig import Rig
 from estimator.solver import EstimateOptions, estimate_sequence
 
 #: the glide's estimates only seed the bundle: no repair (it costs more than it changes there)
@@ -61,17 +67,10 @@ def live_fit(rig: Rig, fit: FitCalibration, glide: Recording, sensors: list[str]
     backgrounds = dict(fit.sensor_background_ut)
     for i, sid in enumerate(geom.sensor_ids):
         backgrounds[sid] = fit.sensor_background_ut[sid] - moved[i]
-    fingers = {name: Finger(name, _triple(better.mcp[i]), _triple(better.bones[i]),
-                            _triple(better.magnet_offset[i]))
-               for i, name in enumerate(geom.fingers)}
-    positions = {sid: _triple(better.sensor_positions[i])
-                 for i, sid in enumerate(geom.sensor_ids)}
+    positions = {sid: triple(better.sensor_positions[i]) for i, sid in enumerate(geom.sensor_ids)}
     gain = fit.gain * float(np.mean(np.asarray(better.remanence) / np.asarray(geom.remanence)))
-    return replace(fit, gain=gain, fingers=fingers, sensor_background_ut=backgrounds,
+    return replace(fit, gain=gain, fingers=fingers_of(better), sensor_background_ut=backgrounds,
                    sensor_positions=positions, live=None,
                    extra={**fit.extra, "live_source": f"rig refined on the tendon glide "
                           f"{glide.source}: {done.message}"})
 
-
-def _triple(v: np.ndarray) -> tuple[float, float, float]:
-    return (float(v[0]), float(v[1]), float(v[2]))

@@ -64,7 +64,10 @@ class LookBack:
         self._seeds = seeds
         self._pose_prior = pose_prior
         self.settings = settings or LookBackSettings()
-        self._frames: deque[tuple[float, FloatArray, NDArray[np.uint8], FloatArray]] = deque()
+        # per frame: t, y, mask, state, and its squared residual (µT²) and readings, computed
+        # once when the frame comes in (the window's test then only adds them up)
+        self._frames: deque[tuple[float, FloatArray, NDArray[np.uint8], FloatArray, float,
+                                  int]] = deque()
         self._wait = 0
         self._fruitless = 0  # looks in a row that found no better branch
         self.looks = 0  # work counters, for benchmarks
@@ -80,26 +83,29 @@ class LookBack:
         """y (3N,) and mask (3N,) as the solver saw them, state (3K,) the filter's; the
         tracker is the live one, positioned after this frame."""
         window = max(3, round(self.settings.window_s / max(tracker.nominal_dt, 1e-6)))
-        self._frames.append((t, y, mask, state))
+        finite = bool(np.all(np.isfinite(state)))
+        squared = float(np.sum(residuals(y[None], self._model.predict(
+            np.ascontiguousarray(state[None])), mask[None]) ** 2)) if finite else np.inf
+        self._frames.append((t, y, mask, state, squared, int(np.sum(mask == READING))))
         while len(self._frames) > window:
             self._frames.popleft()
         if self._wait > 0:
             self._wait -= 1
             return state
-        if len(self._frames) < window or not np.all(np.isfinite(state)):
+        if len(self._frames) < window:
+            return state
+        squares = np.array([f[4] for f in self._frames])
+        if not np.all(np.isfinite(squares)):
+            return state
+        chi2 = squares / tracker.noise_ut ** 2
+        dof = float(sum(f[5] for f in self._frames))
+        if float(np.sum(chi2)) - dof <= self.settings.z * np.sqrt(2.0 * max(dof, 1.0)):
+            self._fruitless = 0
             return state
         ts = np.array([f[0] for f in self._frames])
         ys = np.ascontiguousarray([f[1] for f in self._frames])
         masks = np.ascontiguousarray([f[2] for f in self._frames], dtype=np.uint8)
         states = np.ascontiguousarray([f[3] for f in self._frames])
-        if not np.all(np.isfinite(states)):
-            return state
-        noise = tracker.noise_ut
-        chi2 = np.sum(residuals(ys, self._model.predict(states), masks) ** 2, axis=1) / noise ** 2
-        dof = float(np.sum(masks == READING))
-        if float(np.sum(chi2)) - dof <= self.settings.z * np.sqrt(2.0 * max(dof, 1.0)):
-            self._fruitless = 0
-            return state
         # a fruitless look says the window's misfit is the model's, not a wrong branch: each
         # one in a row doubles the pause, up to 2**MAX_BACKOFF windows
         self._wait = window << min(self._fruitless, MAX_BACKOFF)
@@ -129,8 +135,7 @@ class LookBack:
         segment = _Segment(self._model, tracker, m, t, y, mask, init_cov, costs, repair_settings)
         # the filter's own branch, tracked the same way: smoothed over the window it fits
         # better than the filtered poses did, and a candidate has to beat it on equal terms
-        own = np.concatenate([segment.half(states[m], False, (0, n))[:0:-1],
-                              segment.half(states[m], True, (0, n))])
+        own = segment.tracks(run, [states[m]], (0, n))[0]
         found = segment.better(run, cands, (0, n), _objective_on(self._model, own, y, mask,
                                                                  (0, n), m, costs))
         best = min((f for f in found if f is not None), key=lambda f: f[1], default=None)

@@ -202,17 +202,23 @@ class _Segment:
                            np.ascontiguousarray(self.mask[rev]), np.ascontiguousarray(-self.t[rev]),
                            self.init_cov)
 
+    def tracks(self, run: Runner, starts: list[FloatArray], span: tuple[int, int]
+               ) -> list[FloatArray]:
+        """Each state at frame m tracked over span [lo, hi): forward and backward from m, the
+        halves side by side, joined at m."""
+        jobs = [(x, forward) for x in starts for forward in (True, False)]
+        halves = run(lambda job: self.half(job[0], job[1], span), jobs)
+        return [np.concatenate([backward[:0:-1], forward])
+                for forward, backward in zip(halves[0::2], halves[1::2], strict=True)]
+
     def better(self, run: Runner, cands: list[FloatArray], span: tuple[int, int],
                current: tuple[float, float]) -> list[tuple[FloatArray, float] | None]:
         """Each candidate tracked over span — forward and backward from m, the halves side by
         side — with its objective, when it beats the current states' objective there
         (`current`): a better fit to the data by a clear margin, and more probable as a whole."""
         lo, hi = span
-        jobs = [(x, forward) for x in cands for forward in (True, False)]
-        halves = run(lambda job: self.half(job[0], job[1], span), jobs)
         out: list[tuple[FloatArray, float] | None] = []
-        for forward, backward in zip(halves[0::2], halves[1::2], strict=True):
-            track = np.concatenate([backward[:0:-1], forward])
+        for track in self.tracks(run, cands, span):
             data, total = _objective(self.model, track, self.y[lo:hi], self.mask[lo:hi],
                                      self.costs, self.m - lo)
             gain = current[0] - data > self.settings.min_gain * (hi - lo)
