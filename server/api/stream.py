@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
 from datetime import datetime
 
 from fastapi import APIRouter, HTTPException, WebSocket, WebSocketDisconnect
@@ -22,7 +23,9 @@ async def stream(websocket: WebSocket, session_id: str, token: str | None = None
     """Auth by `?token=` (a user or share token) or an Authorization header. A refused
     handshake gets an HTTP answer with api.md's status (401 bad or expired token, 404 no such
     session) and a JSON `detail`. A share viewer is closed (code 4401) when its share is
-    revoked or expires."""
+    revoked or expires. A viewer may send `{"ack": seq}` now and then, the last pose it has
+    shown; it then gets no new pose while fanout.IN_FLIGHT sent are unacknowledged (the poses
+    meanwhile are missed: a gap in seq)."""
     app = websocket.app
     db: Database = app.state.db
     settings: Settings = app.state.settings
@@ -55,10 +58,12 @@ async def stream(websocket: WebSocket, session_id: str, token: str | None = None
     gone = asyncio.Event()
 
     async def client_gone() -> None:
-        """The viewer left (or sent a close): wake the sender with a close of its own."""
+        """Takes the viewer's acknowledgements until it leaves (or sends a close), then wakes
+        the sender with a close of its own."""
         with contextlib.suppress(WebSocketDisconnect, RuntimeError):
-            while (await websocket.receive())["type"] != "websocket.disconnect":
-                pass  # whatever a viewer sends (text or binary) is ignored
+            while (received := await websocket.receive())["type"] != "websocket.disconnect":
+                with contextlib.suppress(ValueError):  # not JSON: ignored, as binary is
+                    sub.acknowledge(json.loads(received.get("text") or "null"))
         gone.set()
         deliver(sub, CLOSE)
 
@@ -75,7 +80,8 @@ async def stream(websocket: WebSocket, session_id: str, token: str | None = None
                 else:
                     await websocket.close()
                 break
-            await websocket.send_json(message)
+            if sub.admits(message):
+                await websocket.send_json(message)
     except (WebSocketDisconnect, RuntimeError):
         pass
     finally:

@@ -6,7 +6,7 @@ share one database."""
 from __future__ import annotations
 
 import asyncio
-from collections import defaultdict
+from collections import defaultdict, deque
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
@@ -15,6 +15,11 @@ from typing import Any
 #: in `seq`), so its lag stays bounded instead of growing while it catches up: a busy browser
 #: 200 messages behind showed a glove's drop 20 s late
 QUEUE_SIZE = 50
+#: a viewer that acknowledges what it has shown (`{"ack": seq}`, as the web pages do) gets no
+#: new pose while this many sent are not yet acknowledged: what a slow browser has not read
+#: waits in socket buffers the queue cannot see, and a glove's drop or a share's end waited
+#: behind 20 s of poses there. Viewers that never acknowledge are not held back.
+IN_FLIGHT = 100
 CLOSE = {"event": "closed"}
 
 
@@ -27,6 +32,28 @@ class Subscriber:
     dropped: int = 0
     closed_reason: str = ""
     expiry: asyncio.TimerHandle | None = None
+    acked: int | None = None  # the last seq the viewer says it has shown (None: it never says)
+    #: the poses sent and not yet acknowledged (once the viewer acknowledges at all)
+    unacked: deque[int] = field(default_factory=deque)
+
+    def acknowledge(self, message: Any) -> None:
+        """A viewer's `{"ack": seq}`; anything else a viewer sends is ignored."""
+        if isinstance(message, dict) and type(message.get("ack")) is int:
+            self.acked = max(self.acked if self.acked is not None else -1, message["ack"])
+            while self.unacked and self.unacked[0] <= self.acked:
+                self.unacked.popleft()
+
+    def admits(self, message: dict[str, Any]) -> bool:
+        """Whether a message is sent now: events always; a pose unless IN_FLIGHT poses sent
+        are unacknowledged (then it is skipped and counted as dropped)."""
+        seq = message.get("seq")
+        if self.acked is None or "event" in message or not isinstance(seq, int):
+            return True
+        if len(self.unacked) >= IN_FLIGHT:
+            self.dropped += 1
+            return False
+        self.unacked.append(seq)
+        return True
 
 
 def deliver(sub: Subscriber, message: dict[str, Any]) -> None:

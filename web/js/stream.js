@@ -14,6 +14,12 @@ export function follow(sessionId, tok, { plotsEl, stateEl, romEl, onEvent = () =
   const setState = (text, cls) => { stateEl.textContent = text; stateEl.className = cls; stateEl.dataset.state = text; };
   setState("connecting…", "muted");
   const ws = new WebSocket(streamUrl(sessionId, tok));
+  // tell the server what has been shown, so a busy browser is sent no more than it can take
+  // and a device event never waits behind seconds of poses (server/live/fanout.py, IN_FLIGHT)
+  let shown = null, acked = null;
+  const ack = setInterval(() => {
+    if (shown !== null && shown !== acked && ws.readyState === WebSocket.OPEN) { acked = shown; ws.send(JSON.stringify({ ack: shown })); }
+  }, 100);
   ws.onmessage = (m) => {
     const msg = JSON.parse(m.data);
     if (msg.event === "mark") { if (plots) plots.mark(msg.t, msg.label); onEvent(msg); return; }
@@ -29,6 +35,7 @@ export function follow(sessionId, tok, { plotsEl, stateEl, romEl, onEvent = () =
     if (stateEl.dataset.state !== "live") setState("live", "state-live");
     plots.push(msg);
     handle.lastT = msg.t;
+    if (typeof msg.seq === "number") shown = msg.seq;
     for (const [f, a] of Object.entries(msg.fingers || {})) {
       rom[f] ??= {};
       for (const j of JOINTS) if (typeof a[j] === "number") {
@@ -38,7 +45,7 @@ export function follow(sessionId, tok, { plotsEl, stateEl, romEl, onEvent = () =
     }
     if (romEl && performance.now() - lastRom > 500) { lastRom = performance.now(); romEl.replaceChildren(romTable(rom)); }
   };
-  ws.onclose = (e) => { if (!closed) setState(e.code === 4401 ? "the share link ended" : "stream closed", "muted"); onEvent({ event: "closed", code: e.code }); };
+  ws.onclose = (e) => { clearInterval(ack); if (!closed) setState(e.code === 4401 ? "the share link ended" : "stream closed", "muted"); onEvent({ event: "closed", code: e.code }); };
   ws.onerror = () => {};
   const handle = { close() { closed = true; ws.close(); }, rom, lastT: null, mark: (t, label) => plots && plots.mark(t, label) };
   return handle;

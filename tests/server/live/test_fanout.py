@@ -6,7 +6,7 @@ from __future__ import annotations
 import asyncio
 from datetime import UTC, datetime, timedelta
 
-from server.live.fanout import CLOSE, QUEUE_SIZE, Hub
+from server.live.fanout import CLOSE, IN_FLIGHT, QUEUE_SIZE, Hub, Subscriber
 
 
 def test_slow_viewer_loses_only_its_oldest_messages() -> None:
@@ -71,3 +71,19 @@ def test_a_share_viewer_is_closed_when_its_share_expires() -> None:
         assert user.queue.empty() and left.queue.empty()
         assert hub.viewers("r") == 1
     asyncio.run(run())
+
+
+def test_a_viewer_that_acknowledges_is_held_to_in_flight_poses() -> None:
+    sub = Subscriber("r")
+    assert all(sub.admits({"seq": i}) for i in range(3 * IN_FLIGHT))  # never acknowledged
+    sub.acknowledge({"ack": 5})
+    sub.acknowledge({"ack": 3})  # an older ack does not move it back
+    sub.acknowledge({"ack": "9"})
+    sub.acknowledge({"ack": True})
+    sub.acknowledge([7])
+    assert sub.acked == 5
+    sent = [i for i in range(10, 10 + 3 * IN_FLIGHT) if sub.admits({"seq": i})]
+    assert sent == list(range(10, 10 + IN_FLIGHT)) and sub.dropped == 2 * IN_FLIGHT
+    assert sub.admits({"event": "device_lost"})  # events always go
+    sub.acknowledge({"ack": sent[-1]})  # it caught up: the newest poses come again
+    assert sub.admits({"seq": 1000}) and sub.admits({"seq": 1001})
