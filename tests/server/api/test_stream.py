@@ -10,14 +10,15 @@ import time
 from typing import Any
 
 from websockets.exceptions import ConnectionClosed
-from websockets.sync.client import ClientConnection, connect
+from websockets.sync.client import connect
+from websockets.sync.connection import Connection
 
 from server.live.fanout import IN_FLIGHT
 from tests.server.flow import new_patient, wait_until
 from tests.server.live_server import LiveServer
 
 
-def drain(ws: ClientConnection, quiet_s: float = 0.5, limit_s: float = 10.0
+def drain(ws: Connection, quiet_s: float = 0.5, limit_s: float = 10.0
           ) -> list[dict[str, Any]]:
     """Every message that arrives until none has come for `quiet_s` (or `limit_s` passed)."""
     got: list[dict[str, Any]] = []
@@ -30,7 +31,7 @@ def drain(ws: ClientConnection, quiet_s: float = 0.5, limit_s: float = 10.0
     return got
 
 
-def next_pose(ws: ClientConnection, seen: list[dict[str, Any]] | None = None) -> dict[str, Any]:
+def next_pose(ws: Connection, seen: list[dict[str, Any]] | None = None) -> dict[str, Any]:
     while True:
         message: dict[str, Any] = json.loads(ws.recv(timeout=10))
         if seen is not None:
@@ -45,7 +46,9 @@ def test_an_acknowledging_viewer_is_held_back_but_never_misses_an_event(
         patient = new_patient(c, "Ack Example")
         sid = c.post("/api/sessions", json={"patient_id": patient["id"],
                                             "device_id": "sim"}).json()["id"]
-        poses = lambda: c.get(f"/api/sessions/{sid}").json()["live_poses"]  # noqa: E731
+
+        def poses() -> int:
+            return int(c.get(f"/api/sessions/{sid}").json()["live_poses"])
         wait_until(lambda: poses() > 5)
         url = server.ws_url(f"/api/sessions/{sid}/stream?token={server.token()}")
         with connect(url) as ws, connect(url) as silent:
