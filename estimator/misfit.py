@@ -35,13 +35,11 @@ class Misfit:
     ratio: float
 
 
-def misfit(residual_ut: FloatArray, noise_ut: float, magnet_field_ut: FloatArray,
-           ratio_limit: float = MISFIT_RATIO) -> Misfit:
+def misfit(residual_ut: FloatArray, noise_ut: float, magnet_field_ut: FloatArray) -> Misfit:
     """residual_ut (F,) RMS residual per reading (NaN: not estimated); noise_ut σ;
     magnet_field_ut (F,) RMS magnets' field per reading at the estimated poses (how close the
-    magnets came); ratio_limit: the residual over the noise beyond which a frame misfits
-    (lower where the estimate already found the model misfitting as a whole)."""
-    bad = np.nan_to_num(residual_ut, nan=0.0) > ratio_limit * noise_ut
+    magnets came)."""
+    bad = np.nan_to_num(residual_ut, nan=0.0) > MISFIT_RATIO * noise_ut
     ratio = float(np.nanmean(residual_ut) / noise_ut) if np.any(np.isfinite(residual_ut)) \
         else 0.0
     if np.mean(bad) < WARN_SHARE:

@@ -16,7 +16,7 @@ from estimator.calibration import refine as rig_refinement
 from estimator.calibration.gesture import FitCalibration, apply_fit_to_rig, background_readings
 from estimator.calibration.iron import IronCalibration, apply_iron
 from estimator.io.recording import Recording
-from estimator.misfit import MISFIT_RATIO, misfit
+from estimator.misfit import misfit
 from estimator.model import (
     Geometry,
     compiled_model,
@@ -226,9 +226,7 @@ def estimate_recording(rig: Rig, rec: Recording, options: EstimateOptions,
 
 def _judge_fit(result: EstimateResult, model: _core.Model, y: FloatArray,
                mask: NDArray[np.bool_], options: EstimateOptions) -> None:
-    """Set the result's misfit frames, their status MISFIT, and the culprit (estimator.misfit).
-    Where the repair found the whole recording misfitting and did not search, a frame misfits
-    from the repair's limit on χ² per reading on (EstimateOptions.repair_max_misfit)."""
+    """Set the result's misfit frames, their status MISFIT, and the culprit (estimator.misfit)."""
     n = result.n_frames
     noise = options.noise_ut or estimate_noise(y, mask)
     states = np.ascontiguousarray(np.nan_to_num(result.states.reshape(n, -1)))
@@ -236,8 +234,7 @@ def _judge_fit(result: EstimateResult, model: _core.Model, y: FloatArray,
     used = np.maximum(mask.sum(axis=1), 1)
     field = np.sqrt(np.sum(predicted ** 2, axis=1) / used)
     field[result.status == FrameStatus.FAILED] = np.nan
-    limit = np.sqrt(options.repair_max_misfit) if result.not_searched else MISFIT_RATIO
-    found = misfit(result.residual_ut, noise, field, limit)
+    found = misfit(result.residual_ut, noise, field)
     result.status[found.frames & (result.status != FrameStatus.FAILED)] = FrameStatus.MISFIT
     result.misfit = found.frames
     result.misfit_culprit = found.culprit

@@ -103,9 +103,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"warning: the model does not fit {share:.0f} % of the frames (mean residual "
               f"{residual:.3g} µT, far above the noise); the poses there are not to be trusted. "
               f"Likely culprit: {suspects}", file=sys.stderr)
-    elif result.not_searched:  # misfitting as a whole, in too few frames for the above
-        print(f"warning: {result.not_searched}; check the rig and the fit (with a tendon "
-              f"glide: calibrate fit --glide)", file=sys.stderr)
     return 0
 
 

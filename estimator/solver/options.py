@@ -10,7 +10,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from estimator.errors import InputError
-from estimator.solver.repair import RepairSettings
 
 FloatArray = NDArray[np.float64]
 
@@ -55,9 +54,7 @@ class EstimateOptions:
     them (bench/pipeline.py 4/4: 3.89° → 4.57°). The live estimator pauses longer
     (estimator.streaming.RESEED_COOLDOWN_S).
     repair (smoother only): re-track stretches whose windowed χ² shows a wrong branch
-    (estimator.solver.repair); repair_max_misfit: the mean χ² per reading beyond which the
-    repair does not search, the model misfitting as a whole (RepairSettings.max_misfit; inf:
-    it always searches).
+    (estimator.solver.repair).
     max_sigma_deg, max_rate_sigma_dps: caps on the filter's standard deviations (see
     Tracker.condition_state).
     abd_prior_deg (filter and smoother): σ of a Gaussian prior on one finger's ab/adduction
@@ -86,7 +83,6 @@ class EstimateOptions:
     reseed_floor_ut: float = 1.0
     reseed_cooldown_s: float | None = None
     repair: bool = True
-    repair_max_misfit: float = RepairSettings.max_misfit
     abd_prior_deg: float | None = 15.0
     neighbour_abd_deg: tuple[float, float] | None = (4.0, 8.0)
     max_iter: int = 100
@@ -110,9 +106,6 @@ class EstimateOptions:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise InputError(source, f"option {name} must be a positive number, not {value}")
-        if not self.repair_max_misfit > 0:  # inf allowed, NaN not
-            raise InputError(source, "option repair_max_misfit must be a positive number, "
-                             f"not {self.repair_max_misfit}")
         if self.reseed_cooldown_s is not None and not (math.isfinite(self.reseed_cooldown_s)
                                                        and self.reseed_cooldown_s >= 0):
             raise InputError(source, "option reseed_cooldown_s must be a number of seconds ≥ 0, "

@@ -10,12 +10,6 @@ backward from there, and a candidate replaces the tracked states over the padded
 it fits the data clearly better and is more probable as a whole (data χ² plus the motion
 prior's cost of the track).
 
-The χ² test assumes the model fits the readings to about the noise. Where it does not (a rig
-the refinement has not yet corrected, a glove beyond the model), every window is flagged for
-the model's error, not for a wrong branch: the search then costs most of the run and trades
-one wrong pose for another (issue 14's harder gloves). Beyond `max_misfit` the repair does not
-search and says so.
-
 The candidates' solves and tracks are independent: they run side by side (estimator.threads),
 each track on its own copy of the tracker, and are combined in the order a single thread
 would take them, so the result does not depend on the number of threads.
@@ -41,9 +35,7 @@ class RepairSettings:
     """window_s: length of the χ² window (s); z: its excess over the degrees of freedom, in
     standard deviations, that flags a segment; pad_s: time re-tracked either side of a flagged
     stretch (s); candidates: branches tried per segment; min_gain: data χ² a candidate must
-    save per frame of the segment to be taken; rounds: repair passes; max_misfit: the mean χ²
-    per reading beyond which it does not search (ordinary gloves 1–5, harder ones before the
-    rig refinement 11–150)."""
+    save per frame of the segment to be taken; rounds: repair passes."""
 
     window_s: float = 0.5
     z: float = 4.0
@@ -51,27 +43,6 @@ class RepairSettings:
     candidates: int = 3
     min_gain: float = 0.5
     rounds: int = 2
-    max_misfit: float = 8.0
-
-
-@dataclass(frozen=True)
-class Repaired:
-    """states (F, 3K) rad; replaced: segments re-tracked; chi2_per_reading: the mean over
-    frames of χ² per reading of the states it was given; searched: False when that was beyond
-    RepairSettings.max_misfit and the states are returned as they were."""
-
-    states: FloatArray
-    replaced: int
-    chi2_per_reading: float
-    searched: bool
-
-    def note(self, settings: RepairSettings) -> str:
-        """Why it did not search, for the user ('' when it did)."""
-        if self.searched:
-            return ""
-        return (f"the readings do not fit the model (mean χ² per reading "
-                f"{self.chi2_per_reading:.1f}, at most {settings.max_misfit:g} where it fits): "
-                f"wrong branches were not searched for, poses may be far off in places")
 
 
 def flagged_segments(chi2: FloatArray, dof: FloatArray, window: int, z: float) -> list[tuple[int, int]]:
@@ -271,21 +242,17 @@ def scoring(model: _core.Model, tracker: _core.Tracker, dt: float,
 
 def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatArray, mask: Mask,
            states: FloatArray, seeds: FloatArray, settings: RepairSettings,
-           pose_prior: tuple[FloatArray, FloatArray, FloatArray] | None = None) -> Repaired:
-    """Re-track flagged segments of the states (F, 3K); y has zeros where mask is 0;
-    pose_prior: the tracker's static pose prior around 0, σ, yield angle and wide σ (3K,) rad
-    (EstimateOptions.pose_prior)."""
+           pose_prior: tuple[FloatArray, FloatArray, FloatArray] | None = None
+           ) -> tuple[FloatArray, int]:
+    """Re-track flagged segments; returns the (possibly) improved states (F, 3K) and how many
+    segments were replaced. y has zeros where mask is 0; pose_prior: the tracker's static
+    pose prior around 0, σ, yield angle and wide σ (3K,) rad (EstimateOptions.pose_prior)."""
     noise = tracker.noise_ut
     p = states.shape[1]
     n_frames = states.shape[0]
     states = states.copy()
     # the smoothed states are held by the prior: their χ² is close to the number of readings
     dof = np.sum(mask == READING, axis=1).astype(float)
-    chi2 = _chi2(model, states, y, mask, noise)
-    per_reading = float(np.mean(chi2 / np.maximum(dof, 1.0))) if n_frames else 0.0
-    if per_reading > settings.max_misfit:
-        tracker.initialised = False
-        return Repaired(states, 0, per_reading, False)
     dt = float(np.median(np.diff(t))) if n_frames > 1 else tracker.nominal_dt
     init_cov, costs = scoring(model, tracker, dt, pose_prior)
     window = max(3, round(settings.window_s / dt))
@@ -293,9 +260,10 @@ def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatAr
     with threads.runner() as run:  # the candidates side by side
         replaced = 0
         tried: set[tuple[int, int]] = set()
-        for round_ in range(settings.rounds):
-            if round_:
-                chi2 = _chi2(model, states, y, mask, noise)
+        for _ in range(settings.rounds):
+            predicted = model.predict(np.ascontiguousarray(states))
+            residual = residuals(y, predicted, mask)
+            chi2 = np.sum(residual ** 2, axis=1) / noise ** 2
             segments = flagged_segments(chi2, dof, window, settings.z)
             if not segments:
                 break
@@ -328,11 +296,4 @@ def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatAr
             if not changed:
                 break
     tracker.initialised = False
-    return Repaired(states, replaced, per_reading, True)
-
-
-def _chi2(model: _core.Model, states: FloatArray, y: FloatArray, mask: Mask,
-          noise: float) -> FloatArray:
-    """χ² (F,) of each frame's readings at the states."""
-    residual = residuals(y, model.predict(np.ascontiguousarray(states)), mask)
-    return np.asarray(np.sum(residual ** 2, axis=1) / noise ** 2)
+    return states, replaced

@@ -33,9 +33,7 @@ class EstimateResult:
     how the uniform background field was handled, and message: why (estimator.uniform);
     refined: what the rig refinement on this recording did, empty when it did not run;
     misfit (F,): frames whose residual says the model does not fit them (estimator.misfit),
-    and misfit_culprit: 'offsets' or 'model' when they are many enough to warn, else '';
-    not_searched: why the segment repair did not search for wrong branches, '' when it did or
-    did not run (estimator.solver.repair)."""
+    and misfit_culprit: 'offsets' or 'model' when they are many enough to warn, else ''."""
 
     t: FloatArray
     fingers: list[str]
@@ -48,7 +46,6 @@ class EstimateResult:
     refined: str = ""
     misfit: NDArray[np.bool_] | None = None
     misfit_culprit: str = ""
-    not_searched: str = ""
 
     @property
     def n_frames(self) -> int:

@@ -62,26 +62,21 @@ def estimate_sequence(model: _core.Model, fingers: list[str], t: FloatArray, y: 
         mask = readings_only(mask)
         states, status, cost = solve_thesis(model, y, mask, options, progress)
         reseeded = np.zeros(n_frames, dtype=bool)
-        not_searched = ""
     else:
-        states, status, cost, reseeded, not_searched = _track(model, t, y, mask, options,
-                                                              progress)
+        states, status, cost, reseeded = _track(model, t, y, mask, options, progress)
     n_valid = np.sum(mask == READING, axis=1)
     residual = np.sqrt(cost / np.maximum(n_valid, 1))
     failed = status == FrameStatus.FAILED
     states = states.reshape(n_frames, k, 3)
     states[failed] = np.nan
     residual[failed] = np.nan
-    result = EstimateResult(t, list(fingers), states, status, residual, reseeded)
-    result.not_searched = not_searched
-    return result
+    return EstimateResult(t, list(fingers), states, status, residual, reseeded)
 
 
 def _track(model: _core.Model, t: FloatArray, y: FloatArray, mask: NDArray[np.uint8],
            options: EstimateOptions, progress: Progress | None
-           ) -> tuple[FloatArray, NDArray[np.int8], FloatArray, NDArray[np.bool_], str]:
-    """The compiled tracker over blocks; the smoother looks ahead past each block's end.
-    Also returns why the repair did not search ('' when it did or did not run)."""
+           ) -> tuple[FloatArray, NDArray[np.int8], FloatArray, NDArray[np.bool_]]:
+    """The compiled tracker over blocks; the smoother looks ahead past each block's end."""
     n_frames = t.shape[0]
     tracker = make_tracker(model, options, nominal_step(t))
     smooth = options.prior == "smoother"
@@ -99,13 +94,10 @@ def _track(model: _core.Model, t: FloatArray, y: FloatArray, mask: NDArray[np.ui
                 progress(n)
             start = end
     states_all = np.concatenate([p[0] for p in parts])
-    not_searched = ""
     if smooth and options.repair:
         with stage("repair"):
-            settings = RepairSettings(max_misfit=options.repair_max_misfit)
-            repaired = repair(model, tracker, t, y, mask, states_all, options.seeds(), settings,
-                              options.pose_prior(model.n_fingers))
-            states_all, not_searched = repaired.states, repaired.note(settings)
+            states_all, _ = repair(model, tracker, t, y, mask, states_all, options.seeds(),
+                                   RepairSettings(), options.pose_prior(model.n_fingers))
     if smooth:
         # the smoothed states changed: recompute their residuals
         predicted = model.predict(np.ascontiguousarray(states_all))
@@ -113,4 +105,4 @@ def _track(model: _core.Model, t: FloatArray, y: FloatArray, mask: NDArray[np.ui
     else:
         cost_all = np.concatenate([p[2] for p in parts])
     return (states_all, np.concatenate([p[1] for p in parts]), cost_all,
-            np.concatenate([p[3] for p in parts]).astype(bool), not_searched)
+            np.concatenate([p[3] for p in parts]).astype(bool))

@@ -9,7 +9,6 @@ import pytest
 from numpy.typing import NDArray
 
 from estimator import threads
-from estimator.errors import InputError
 from estimator.io.poses import Poses
 from estimator.io.recording import Recording
 from estimator.model import compiled_model, geometry
@@ -191,25 +190,3 @@ def test_a_tracker_copy_tracks_as_the_original(example_rig: Rig) -> None:
     for a, b in zip(first, second, strict=True):
         assert np.array_equal(np.asarray(a), np.asarray(b))
     assert twin.reseed_cooldown == tracker.reseed_cooldown > 0
-
-
-def test_the_repair_does_not_search_where_the_model_does_not_fit(example_rig: Rig) -> None:
-    """Readings of magnets twice as strong as the rig says: every window is flagged for the
-    model's error, not for a wrong branch, so the repair leaves the states as they were and
-    says why; on the right rig it searches (and says nothing)."""
-    rig = two_rows_of_four(example_rig)
-    sim = simulate(rig, make_motion("individual", 50.0, 10.0),
-                   SimulationOptions(noise_ut=0.5, seed=1))
-    weak = replace(rig, magnet=replace(rig.magnet, remanence=rig.magnet.remanence / 2))
-    guarded = estimate_recording(weak, sim.recording, EstimateOptions())
-    plain = estimate_recording(weak, sim.recording, EstimateOptions(repair=False))
-    assert "do not fit the model" in guarded.not_searched
-    assert np.array_equal(guarded.states, plain.states, equal_nan=True)
-    right = estimate_recording(rig, sim.recording, EstimateOptions())
-    assert right.not_searched == ""
-    always = estimate_recording(weak, sim.recording,
-                                EstimateOptions(repair_max_misfit=float("inf")))
-    assert always.not_searched == ""  # told to search however much
-    for bad in (0.0, -1.0, float("nan")):
-        with pytest.raises(InputError, match="repair_max_misfit"):
-            EstimateOptions(repair_max_misfit=bad).validate()
