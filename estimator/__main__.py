@@ -1,7 +1,5 @@
 """`python -m estimator`: the maghand command line."""
 
-import sys
+from estimator.cli import exit_with, main
 
-from estimator.cli import main
-
-sys.exit(main())
+exit_with(main())

@@ -9,7 +9,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from estimator.cli import EXIT_BAD_INPUT, build_parser
+from estimator.cli import EXIT_BAD_INPUT, build_parser, exit_with
 from estimator.cli import main as estimator_main
 
 
@@ -115,5 +115,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     return estimator_main(argv, parser)
 
 
+def entry() -> None:
+    """The installed `maghand` command."""
+    exit_with(main())
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

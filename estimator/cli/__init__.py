@@ -8,8 +8,10 @@ not with a traceback.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
@@ -29,3 +31,11 @@ def main(argv: Sequence[str] | None = None, parser: argparse.ArgumentParser | No
         print("maghand: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     return run(argv, parser)
+
+
+def exit_with(code: int) -> NoReturn:
+    """End the process with a command's status. The command is done: a Ctrl-C from here on,
+    while the interpreter shuts down, would otherwise end it killed by SIGINT (status -2)
+    with its outputs complete."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    sys.exit(code)

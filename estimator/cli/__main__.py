@@ -1,7 +1,5 @@
 """`python -m estimator.cli` runs the `maghand` command."""
 
-import sys
+from estimator.cli import exit_with, main
 
-from estimator.cli import main
-
-sys.exit(main())
+exit_with(main())

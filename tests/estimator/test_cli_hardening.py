@@ -7,6 +7,7 @@ import hashlib
 import re
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -227,3 +228,16 @@ def test_the_frames_status_says_misfit_too(glove: dict[str, Path]) -> None:
         assert (share > 0.5) if expect else (share == 0.0), (iron, share)
         assert result.misfit_culprit == ("offsets" if expect else "")
         assert np.all(result.status[result.misfit] == FrameStatus.MISFIT)
+
+
+def test_a_ctrl_c_after_the_command_is_done_changes_nothing() -> None:
+    """A Ctrl-C while the interpreter shuts down (here: waiting for a thread) neither prints a
+    traceback nor turns the command's status into a kill by SIGINT."""
+    script = ("import os, signal, threading, time\n"
+              "from estimator.cli import exit_with\n"
+              "threading.Thread(target=time.sleep, args=(0.5,)).start()\n"
+              "threading.Timer(0.1, os.kill, (os.getpid(), signal.SIGINT)).start()\n"
+              "exit_with(0)\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=60, cwd=Path(__file__).resolve().parents[2])
+    assert done.returncode == 0 and "KeyboardInterrupt" not in done.stderr, done.stderr
