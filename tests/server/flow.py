@@ -28,6 +28,13 @@ def new_patient(c: httpx.Client, name: str = "Ada Example") -> dict[str, Any]:
     return patient
 
 
+def live_session(c: httpx.Client, patient_id: str) -> str:
+    """Start a live session on the simulated glove; its id."""
+    r = c.post("/api/sessions", json={"patient_id": patient_id, "device_id": "sim"})
+    assert r.status_code == 201, r.text
+    return str(r.json()["id"])
+
+
 def take(c: httpx.Client, kind: str, patient_id: str, until_complete: bool = True
          ) -> httpx.Response:
     """Run a calibration take on the simulated glove until its steps are complete; finish."""

@@ -9,15 +9,14 @@ from typing import Any
 
 from websockets.sync.client import connect
 
-from tests.server.flow import new_patient, wait_until
+from tests.server.flow import live_session, new_patient, wait_until
 from tests.server.live_server import LiveServer
 
 
 def test_marks_during_and_after_a_session(server: LiveServer) -> None:
     with server.client(server.token()) as c:
         patient = new_patient(c, "Mark Example")
-        sid = c.post("/api/sessions", json={"patient_id": patient["id"],
-                                            "device_id": "sim"}).json()["id"]
+        sid = live_session(c, patient["id"])
         wait_until(lambda: c.get(f"/api/sessions/{sid}").json()["live_poses"] > 20)
         with connect(server.ws_url(f"/api/sessions/{sid}/stream?token={server.token()}")) as ws:
             assert json.loads(ws.recv())["event"] == "subscribed"
@@ -67,8 +66,7 @@ def test_marks_during_and_after_a_session(server: LiveServer) -> None:
 def test_share_list_shows_state_and_no_token(server: LiveServer) -> None:
     with server.client(server.token()) as c:
         patient = new_patient(c, "Share List")
-        sid = c.post("/api/sessions", json={"patient_id": patient["id"],
-                                            "device_id": "sim"}).json()["id"]
+        sid = live_session(c, patient["id"])
         keep = c.post(f"/api/sessions/{sid}/share", json={"expires_in_minutes": 60}).json()
         short = c.post(f"/api/sessions/{sid}/share", json={"expires_in_minutes": 0.1}).json()
         gone = c.post(f"/api/sessions/{sid}/share").json()

@@ -9,7 +9,7 @@ from typing import Any
 import pytest
 from sqlalchemy import create_engine, text
 
-from tests.server.flow import new_patient, wait_until
+from tests.server.flow import live_session, new_patient, wait_until
 from tests.server.live_server import LiveServer
 
 
@@ -111,8 +111,7 @@ def test_sigkill_keeps_committed_frames_and_marks_the_session_interrupted(
     server = fresh_server.start()
     with server.client(server.token()) as c:
         patient = new_patient(c, "Killed Server")
-        sid = c.post("/api/sessions", json={"patient_id": patient["id"],
-                                            "device_id": "sim"}).json()["id"]
+        sid = live_session(c, patient["id"])
         wait_until(lambda: c.get(f"/api/sessions/{sid}").json()["frame_count"] > 600)
         received = c.get(f"/api/sessions/{sid}").json()["frame_count"]
     server.kill()

@@ -14,7 +14,7 @@ from websockets.sync.client import connect
 from websockets.sync.connection import Connection
 
 from server.live.fanout import IN_FLIGHT
-from tests.server.flow import new_patient, wait_until
+from tests.server.flow import live_session, new_patient, wait_until
 from tests.server.live_server import LiveServer
 
 
@@ -31,11 +31,10 @@ def drain(ws: Connection, quiet_s: float = 0.5, limit_s: float = 10.0
     return got
 
 
-def next_pose(ws: Connection, seen: list[dict[str, Any]] | None = None) -> dict[str, Any]:
+def next_pose(ws: Connection) -> dict[str, Any]:
+    """The next pose message (events before it are passed over)."""
     while True:
         message: dict[str, Any] = json.loads(ws.recv(timeout=10))
-        if seen is not None:
-            seen.append(message)
         if "seq" in message:
             return message
 
@@ -44,8 +43,7 @@ def test_an_acknowledging_viewer_is_held_back_but_never_misses_an_event(
         server: LiveServer) -> None:
     with server.client(server.token()) as c:
         patient = new_patient(c, "Ack Example")
-        sid = c.post("/api/sessions", json={"patient_id": patient["id"],
-                                            "device_id": "sim"}).json()["id"]
+        sid = live_session(c, patient["id"])
 
         def poses() -> int:
             return int(c.get(f"/api/sessions/{sid}").json()["live_poses"])
@@ -86,8 +84,7 @@ def test_an_acknowledging_viewer_is_held_back_but_never_misses_an_event(
 def test_a_bad_acknowledgement_is_ignored(server: LiveServer) -> None:
     with server.client(server.token()) as c:
         patient = new_patient(c, "Bad Ack Example")
-        sid = c.post("/api/sessions", json={"patient_id": patient["id"],
-                                            "device_id": "sim"}).json()["id"]
+        sid = live_session(c, patient["id"])
         url = server.ws_url(f"/api/sessions/{sid}/stream?token={server.token()}")
         with connect(url) as ws:
             assert json.loads(ws.recv())["event"] == "subscribed"
