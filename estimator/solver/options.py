@@ -19,7 +19,9 @@ METHODS: tuple[Method, ...] = ("lm", "slsqp", "bfgs")
 PRIORS: tuple[Prior, ...] = ("none", "filter", "smoother")
 #: µT: a magnetometer noisier than this measures nothing a fingertip magnet does
 MAX_NOISE_UT = 1000.0
-AUTO_COOLDOWN_S = 0.1  # reseed_cooldown_s=None with at least two readings per unknown
+AUTO_COOLDOWN_S = 0.1  # reseed_cooldown_s=None with at least COOLDOWN_REDUNDANCY
+#: readings per unknown from which a failed re-seed pauses the next (EstimateOptions)
+COOLDOWN_REDUNDANCY = 1.5
 
 #: Start poses per finger (θ_MCP, θ_PIP, φ_MCP in degrees) for (re-)seeding: open hand,
 #: half and full flexion, knuckle-only and PIP-only flexion, ab/adduction both ways.
@@ -48,10 +50,13 @@ class EstimateOptions:
     reseed_cooldown_s: after a re-seed attempt that found no better basin, no other attempt
     for this long (s). Such an attempt says the residual is model error; on sample-real4x8
     39 of 42 attempts were, each 36 solves, most of the tracker's time. None (default):
-    AUTO_COOLDOWN_S with at least two readings per unknown, where 0.1 s left the estimates
-    as they were (3 re-seeds either way) at half the time, else 0: four sensors for four
-    fingers have no redundancy to tell model error from a wrong basin, and the pause cost
-    them (bench/pipeline.py 4/4: 3.89° → 4.57°). The live estimator pauses longer
+    AUTO_COOLDOWN_S with at least COOLDOWN_REDUNDANCY readings per unknown, where 0.1 s
+    left the estimates as they were (3 re-seeds either way) at half the time, else 0: four
+    sensors for four fingers (1.33 readings per unknown) have no redundancy to tell model
+    error from a wrong basin, and the pause cost them (bench/pipeline.py 4/4: 3.89° →
+    4.57°). Eight sensors with the uniform field projected out (the estimated-field pass:
+    21 rows for 12 unknowns) do: without the pause a harder glove's pass there made 156
+    attempts (8.6 s of a 40 s estimate). The live estimator pauses longer
     (estimator.streaming.RESEED_COOLDOWN_S).
     repair (smoother only): re-track stretches whose windowed χ² shows a wrong branch
     (estimator.solver.repair).
@@ -125,7 +130,7 @@ class EstimateOptions:
         """The re-seed pause (s) for a model with this many readings and unknowns."""
         if self.reseed_cooldown_s is not None:
             return self.reseed_cooldown_s
-        return AUTO_COOLDOWN_S if n_readings >= 2 * n_unknowns else 0.0
+        return AUTO_COOLDOWN_S if n_readings >= COOLDOWN_REDUNDANCY * n_unknowns else 0.0
 
     def pose_prior(self, n_fingers: int) -> tuple[FloatArray, FloatArray, FloatArray]:
         """σ, yield angle and wide σ (3K,) rad of the static pose prior per state

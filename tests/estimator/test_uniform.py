@@ -16,6 +16,7 @@ from estimator.pipeline import _field_floor, estimate_recording, measurements
 from estimator.rig import Rig
 from estimator.simulate import SimulationOptions, make_motion, simulate
 from estimator.solver import EstimateOptions
+from estimator.solver.sequence import make_tracker
 from estimator.uniform import complement, resolve_mode, smooth_field, uniform_basis
 from tests.estimator.test_cli import run
 from tests.helpers import two_rows_of_four
@@ -101,12 +102,19 @@ def test_auto_returns_the_repaired_estimate_when_the_field_turned(example_rig: R
     assert np.nanmax(np.abs(explicit.states - plain.states)) > np.radians(10.0)
 
 
-def test_the_reseed_pause_needs_two_readings_per_unknown() -> None:
+def test_the_reseed_pause_needs_one_and_a_half_readings_per_unknown(example_rig: Rig) -> None:
     options = EstimateOptions()
     assert options.cooldown_s(24, 12) == pytest.approx(0.1)  # 4 fingers, 8 sensors
     assert options.cooldown_s(12, 12) == 0.0  # 4 fingers, 4 sensors: no redundancy
+    assert options.cooldown_s(9, 12) == 0.0  # and with the uniform field projected out
     assert options.cooldown_s(12, 3) == pytest.approx(0.1)  # 1 finger, 4 sensors
     assert EstimateOptions(reseed_cooldown_s=0.3).cooldown_s(12, 12) == pytest.approx(0.3)
+    # the estimated-field pass of 4 fingers on 8 sensors: 21 rows for 12 unknowns pause too
+    geom = geometry(two_rows_of_four(example_rig))
+    projected = compiled_model(geom, "cylinder")
+    projected.set_projection(complement(geom))
+    tracker = make_tracker(projected, replace(options, noise_ut=0.5), 0.02)
+    assert projected.n_out == 21 and tracker.reseed_cooldown == 5
     with pytest.raises(InputError, match="reseed_cooldown_s"):
         EstimateOptions(reseed_cooldown_s=-1.0).validate()
 
