@@ -24,8 +24,10 @@ def test_refinement_on_the_recording_lowers_the_error(example_rig: Rig) -> None:
     """Four magnets, eight sensors, caliper rigs: the gesture leaves the bone splits open, the
     session's curled fingers and fist pin them down. On a short session one glove may come
     out worse, so the mean over three gloves is judged: 3.2° → 2.7° when written with the
-    thesis' bounds; with hyperextension allowed (issue 14) 3.11° → 2.96°, seed 2 worse
-    (2.8° → 3.9°). bench/pipeline.py 4/8-still (35 s sessions) still gains 2.8° → 2.2°."""
+    thesis' bounds; with hyperextension allowed (issue 14) 3.11° → 2.96°; at 5645b76
+    2.41° → 2.25° (seeds 4–9: 2.63° → 2.49°). The margin is thin: tried changes to the
+    re-seed search moved single gloves by ±1.5° either way and failed it (issue 14's note).
+    bench/pipeline.py 4/8-still (35 s sessions) still gains 2.8° → 2.2°."""
     rig = two_rows_of_four(example_rig)
     errors: dict[bool, list[float]] = {False: [], True: []}
     for seed in (1, 2, 3):
