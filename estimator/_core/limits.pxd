@@ -11,6 +11,7 @@ cdef enum:
     SOLVE_CONVERGED = 0
     SOLVE_MAXITER = 1
     SOLVE_NONFINITE = 2
+    SOLVE_ABANDONED = 3  # still above the caller's cost limit at its check (Model.solve_or_abandon)
 
 cdef enum:
     ST_CONVERGED = 0

@@ -18,4 +18,8 @@ cdef class Model(ForwardModel):
     cdef int solve(self, const double* y, const unsigned char* mask, double* x,
                    double inv_var, const double* prior_mean, const double* prior_info,
                    int max_iter, double* data_cost, double* J) noexcept nogil
+    cdef int solve_or_abandon(self, const double* y, const unsigned char* mask, double* x,
+                              double inv_var, const double* prior_mean, const double* prior_info,
+                              int max_iter, int check_iter, double abandon_above,
+                              double* data_cost, double* J) noexcept nogil
     cdef void add_soft_information(self, const double* x, double* H) noexcept nogil

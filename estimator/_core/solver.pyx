@@ -12,9 +12,9 @@ cimport numpy as cnp
 from libc.math cimport fabs, isfinite, sqrt
 from libc.string cimport memcpy
 
-from estimator._core.limits cimport (MAXP, MAXM, ROW_READING, SOLVE_CONVERGED, SOLVE_MAXITER,
-                                     SOLVE_NONFINITE, ST_CONVERGED, ST_BOUNDED, ST_FAILED,
-                                     row_residual)
+from estimator._core.limits cimport (MAXP, MAXM, ROW_READING, SOLVE_ABANDONED, SOLVE_CONVERGED,
+                                     SOLVE_MAXITER, SOLVE_NONFINITE, ST_CONVERGED, ST_BOUNDED,
+                                     ST_FAILED, row_residual)
 from estimator._core.linalg cimport cholesky_solve
 from estimator._core.model cimport ForwardModel
 
@@ -124,6 +124,16 @@ cdef class Model(ForwardModel):
         coordinates pinned at a bound by the gradient leave the step. x is the start and the
         result; J receives the Jacobian at the result. Returns SOLVE_* codes.
         """
+        return self.solve_or_abandon(y, mask, x, inv_var, prior_mean, prior_info, max_iter, -1,
+                                     0.0, data_cost, J)
+
+    cdef int solve_or_abandon(self, const double* y, const unsigned char* mask, double* x,
+                              double inv_var, const double* prior_mean, const double* prior_info,
+                              int max_iter, int check_iter, double abandon_above,
+                              double* data_cost, double* J) noexcept nogil:
+        """solve, given up (SOLVE_ABANDONED) when the data cost is still above abandon_above
+        after check_iter iterations (check_iter < 0: never). Until then the iterations are
+        solve's own, so a start that is not given up ends exactly where solve would take it."""
         cdef int m = self.n_out, p = 3 * self.n_fingers
         cdef int it, i, j, r, nf, status = SOLVE_MAXITER
         cdef double h[MAXM]
@@ -143,6 +153,9 @@ cdef class Model(ForwardModel):
             return SOLVE_NONFINITE
         self.jacobian_into(x, J)
         for it in range(max_iter):
+            if it == check_iter and dc0 > abandon_above:
+                status = SOLVE_ABANDONED
+                break
             # normal equations: A = inv_var JᵀJ + Λ, g = −inv_var Jᵀ(y−h) + Λ(x−x̄)
             for i in range(p):
                 g[i] = 0.0

@@ -24,6 +24,8 @@ class Tracker:
     reseed_cooldown: int
     initialised: bool
     n_multistarts: int
+    n_abandoned: int
+    abandon_iter: int
     def __init__(self, model: Model, prior: int, noise_ut: float, accel_psd: float,
                  init_sigma: float, init_rate_sigma: float, reseed_chi: float,
                  reseed_gain: float, nominal_dt: float, max_iter: int, seeds: FloatArray,

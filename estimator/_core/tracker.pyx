@@ -8,16 +8,20 @@ Units inside: radians, seconds, µT.
 
 import numpy as np
 cimport numpy as cnp
-from libc.math cimport sqrt, fabs, exp, M_PI, isfinite
+from libc.math cimport sqrt, fabs, exp, M_PI, isfinite, INFINITY
 from libc.string cimport memcpy, memset
 
-from estimator._core.limits cimport (MAXP, MAXM, MAXS, ROW_READING, SOLVE_CONVERGED,
-                                     SOLVE_MAXITER, SOLVE_NONFINITE, ST_CONVERGED, ST_BOUNDED,
-                                     ST_FAILED)
+from estimator._core.limits cimport (MAXP, MAXM, MAXS, ROW_READING, SOLVE_ABANDONED,
+                                     SOLVE_CONVERGED, SOLVE_MAXITER, SOLVE_NONFINITE,
+                                     ST_CONVERGED, ST_BOUNDED, ST_FAILED)
 from estimator._core.linalg cimport cholesky_solve, spd_inverse, matmul
 from estimator._core.solver cimport Model
 
 cnp.import_array()
+
+# a re-seed start still above ABANDON_RATIO × the cost it must beat after abandon_iter
+# iterations is given up (Tracker.multistart)
+cdef double ABANDON_RATIO = 4.0
 
 
 cdef class Tracker:
@@ -35,7 +39,11 @@ cdef class Tracker:
     cdef public int prior
     cdef public double noise_ut, accel_psd, init_sigma, init_rate_sigma, reseed_chi
     cdef public double reseed_gain, nominal_dt, max_sigma, max_rate_sigma, reseed_floor_ut
-    cdef public long n_multistarts  # work counter, for benchmarks
+    cdef public long n_multistarts  # work counters, for benchmarks and tests
+    cdef public long n_abandoned
+    # iterations after which a re-seed start that cannot be taken any more is given up
+    # (multistart; < 0: never)
+    cdef public int abandon_iter
     cdef public int max_iter
     # frames without a re-seed attempt after one that found no better basin (0: none; live
     # use bounds its latency so: a failed attempt says the residual is model error)
@@ -76,6 +84,7 @@ cdef class Tracker:
         self.reseed_floor_ut = 1.0
         self.reseed_cooldown = 0
         self.cooldown_left = 0
+        self.abandon_iter = 20
         self.initialised = False
         self.has_pose_prior = False
         memset(self.pose_w, 0, MAXP * sizeof(double))
@@ -114,6 +123,7 @@ cdef class Tracker:
         out.reseed_floor_ut = self.reseed_floor_ut
         out.reseed_cooldown = self.reseed_cooldown
         out.cooldown_left = self.cooldown_left
+        out.abandon_iter = self.abandon_iter
         out.has_pose_prior = self.has_pose_prior
         memcpy(out.pose_mu, self.pose_mu, MAXP * sizeof(double))
         memcpy(out.pose_w, self.pose_w, MAXP * sizeof(double))
@@ -161,9 +171,12 @@ cdef class Tracker:
                 self.z[p + i] = 0.0
 
     cdef double multistart(self, const double* y, const unsigned char* mask, double* x,
-                           double inv_var, double* J, int* code) noexcept nogil:
+                           double inv_var, double* J, int* code, double needed) noexcept nogil:
         """Unregularised solves from the seeds, from x, and from x with one finger replaced by
-        each seed pose; x receives the best. Returns its data cost."""
+        each seed pose; x receives the best. Returns its data cost. Only a start that ends
+        below `needed` (a data cost) can be taken: one still above ABANDON_RATIO × needed after
+        abandon_iter iterations is given up (Model.solve_or_abandon); solving such starts out
+        was most of a misfitting glove's re-seed cost."""
         cdef int p = 3 * self.model.n_fingers, K = self.model.n_fingers
         cdef int ns = self.seeds.shape[0], trial, k, j, c
         cdef double best = 1e300, dc
@@ -186,8 +199,11 @@ cdef class Tracker:
                 k = (trial - 1 - ns) // ns
                 for j in range(3):
                     cand[3 * k + j] = self.seeds[(trial - 1 - ns) % ns, j]
-            c = self.model.solve(y, mask, cand, inv_var, NULL, NULL, self.max_iter, &dc, Jc)
-            if c != SOLVE_NONFINITE and dc < best:
+            c = self.model.solve_or_abandon(y, mask, cand, inv_var, NULL, NULL, self.max_iter,
+                                            self.abandon_iter, ABANDON_RATIO * needed, &dc, Jc)
+            if c == SOLVE_ABANDONED:
+                self.n_abandoned += 1
+            elif c != SOLVE_NONFINITE and dc < best:
                 best = dc
                 code[0] = c
                 memcpy(best_x, cand, p * sizeof(double))
@@ -332,7 +348,8 @@ cdef class Tracker:
                     if not self.initialised:
                         for i in range(p):
                             x[i] = 0.0
-                        dc = self.multistart(&y[f, 0], &mask[f, 0], x, inv_var, J, &code)
+                        dc = self.multistart(&y[f, 0], &mask[f, 0], x, inv_var, J, &code,
+                                             INFINITY)
                         rv[f] = 1
                     else:
                         for i in range(p):
@@ -377,7 +394,7 @@ cdef class Tracker:
                             # a wrong basin is likely: try the seeds without the prior
                             memcpy(xtrial, x, p * sizeof(double))
                             dc2 = self.multistart(&y[f, 0], &mask[f, 0], xtrial, inv_var, Jtrial,
-                                                  &rcode)
+                                                  &rcode, self.reseed_gain * dc)
                             if dc2 < self.reseed_gain * dc:
                                 memcpy(x, xtrial, p * sizeof(double))
                                 memcpy(J, Jtrial, m * p * sizeof(double))

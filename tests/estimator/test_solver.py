@@ -190,3 +190,40 @@ def test_a_tracker_copy_tracks_as_the_original(example_rig: Rig) -> None:
     for a, b in zip(first, second, strict=True):
         assert np.array_equal(np.asarray(a), np.asarray(b))
     assert twin.reseed_cooldown == tracker.reseed_cooldown > 0
+
+
+def test_reseed_starts_that_cannot_win_are_given_up_without_changing_the_estimate(
+        example_rig: Rig) -> None:
+    """Four fingers on eight sensors. The earth field left in the readings fails every frame's
+    χ² test and no start explains it (re-seeds in vain); then the fingers jump from open to a
+    fist between two frames, where a re-seed must be taken. Giving up the starts that cannot
+    be taken any more (Tracker.abandon_iter) leaves both as they were."""
+    from estimator.model import predict_readings
+    from estimator.solver.sequence import make_tracker
+    rig = two_rows_of_four(example_rig)
+    geom = geometry(rig)
+    fist = np.tile(np.radians([80.0, 95.0, 0.0]), (4, 1))
+    states = np.concatenate([np.zeros((20, 4, 3)), np.repeat(fist[None], 20, axis=0)])
+    clean = predict_readings(geom, states).reshape(40, -1)
+    t = np.arange(40) / 50.0
+    mask = np.ones(clean.shape, dtype=np.uint8)
+    outcomes = []
+    for abandon in (-1, 20):  # never, the default
+        runs = []
+        for y in (clean + 30.0, clean):  # 30 µT left in every reading; the jump alone
+            tracker = make_tracker(compiled_model(geom), EstimateOptions(prior="filter",
+                                                                         noise_ut=0.5), 0.02)
+            tracker.abandon_iter = abandon
+            tracker.reseed_cooldown = 0
+            out = tracker.run(np.ascontiguousarray(y), mask, t, False, 40)
+            runs.append((out[0], out[4], tracker.n_multistarts, tracker.n_abandoned))
+        outcomes.append(runs)
+    for (s_all, r_all, tries, gave_up), (s_cut, r_cut, tries_cut, _) in zip(*outcomes,
+                                                                             strict=True):
+        assert tries == tries_cut > 1 and gave_up == 0
+        np.testing.assert_array_equal(r_all, r_cut)
+        np.testing.assert_allclose(s_all, s_cut, atol=1e-9)
+    assert outcomes[1][0][3] > 0  # starts were given up where the re-seeds were in vain
+    jump = outcomes[1][1]
+    assert jump[1][20] == 1 and not np.any(jump[1][21:])  # the fist found at once
+    assert np.max(np.abs(jump[0][25:] - fist.ravel())) < np.radians(1.0)
