@@ -11,12 +11,13 @@ from numpy.typing import NDArray
 from estimator import threads
 from estimator.io.poses import Poses
 from estimator.io.recording import Recording
-from estimator.model import compiled_model, geometry
+from estimator.model import compiled_model, geometry, predict_readings
 from estimator.pipeline import estimate_recording
 from estimator.rig import Rig
 from estimator.simulate import SimulationOptions, make_motion, simulate
 from estimator.solver import EstimateOptions, EstimateResult, FrameStatus
 from estimator.solver.repair import flagged_segments
+from estimator.solver.sequence import make_tracker, nominal_step
 from tests.helpers import two_rows_of_four
 
 
@@ -181,7 +182,6 @@ def test_a_tracker_copy_tracks_as_the_original(example_rig: Rig) -> None:
     rec = sim.recording
     y = np.ascontiguousarray(rec.raw.reshape(rec.n_frames, -1))
     mask = np.ones_like(y, dtype=np.uint8)
-    from estimator.solver.sequence import make_tracker, nominal_step
     tracker = make_tracker(model, EstimateOptions(noise_ut=0.5), nominal_step(rec.t))
     tracker.run(y[:50], mask[:50], rec.t[:50], False, 50)  # carried state to copy
     twin = tracker.copy()
@@ -194,12 +194,10 @@ def test_a_tracker_copy_tracks_as_the_original(example_rig: Rig) -> None:
 
 def test_reseed_starts_that_cannot_win_are_given_up_without_changing_the_estimate(
         example_rig: Rig) -> None:
-    """Four fingers on eight sensors. The earth field left in the readings fails every frame's
-    χ² test and no start explains it (re-seeds in vain); then the fingers jump from open to a
-    fist between two frames, where a re-seed must be taken. Giving up the starts that cannot
-    be taken any more (Tracker.abandon_iter) leaves both as they were."""
-    from estimator.model import predict_readings
-    from estimator.solver.sequence import make_tracker
+    """Four fingers on eight sensors. An offset of 30 µT left in every reading fails every
+    frame's χ² test and no start explains it (re-seeds in vain); then the fingers jump from
+    open to a fist between two frames, where a re-seed must be taken. Giving up the starts
+    that cannot be taken any more (Tracker.abandon_iter) leaves both as they were."""
     rig = two_rows_of_four(example_rig)
     geom = geometry(rig)
     fist = np.tile(np.radians([80.0, 95.0, 0.0]), (4, 1))
