@@ -84,7 +84,7 @@ cdef class Tracker:
         self.reseed_floor_ut = 1.0
         self.reseed_cooldown = 0
         self.cooldown_left = 0
-        self.abandon_iter = 20
+        self.abandon_iter = 10
         self.initialised = False
         self.has_pose_prior = False
         memset(self.pose_w, 0, MAXP * sizeof(double))

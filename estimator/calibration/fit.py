@@ -27,6 +27,7 @@ from estimator.pipeline import Measurements, measurements
 from estimator.rig import Rig
 from estimator.solver import EstimateOptions, estimate_sequence
 from estimator.solver.noise import estimate_noise
+from estimator.solver.options import CALIBRATION_ABANDON_ITER
 
 FloatArray = NDArray[np.float64]
 MIN_FLEXION_DEG = 50.0
@@ -79,7 +80,8 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
     # core pushes the misfit into the flexions (sample-real4x8 offline 2.10° → 3.21°)
     guess = estimate_sequence(compiled_model(thesis_bounded(geom)), list(geom.fingers), rec.t,
                               np.ascontiguousarray(y), np.ascontiguousarray(mask),
-                              EstimateOptions(neighbour_abd_deg=None))
+                              EstimateOptions(neighbour_abd_deg=None,
+                                              abandon_iter=CALIBRATION_ABANDON_ITER))
     peak = np.degrees(np.nanmax(guess.states[:, :, 0], axis=0))
     weak = [f for f, p in zip(geom.fingers, peak, strict=True) if not p >= MIN_FLEXION_DEG]
     if weak:

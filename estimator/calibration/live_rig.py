@@ -34,9 +34,10 @@ from estimator.model import compiled_model, geometry, predict_readings
 from estimator.pipeline import measurements, scaled_for_solver
 from estimator.rig import Rig
 from estimator.solver import EstimateOptions, estimate_sequence
+from estimator.solver.options import CALIBRATION_ABANDON_ITER
 
 #: the glide's estimates only seed the bundle: no repair (it costs more than it changes there)
-OPTIONS = EstimateOptions(repair=False)
+OPTIONS = EstimateOptions(repair=False, abandon_iter=CALIBRATION_ABANDON_ITER)
 
 
 def live_fit(rig: Rig, fit: FitCalibration, glide: Recording, sensors: list[str],

@@ -22,6 +22,11 @@ MAX_NOISE_UT = 1000.0
 AUTO_COOLDOWN_S = 0.1  # reseed_cooldown_s=None with at least COOLDOWN_REDUNDANCY
 #: readings per unknown from which a failed re-seed pauses the next (EstimateOptions)
 COOLDOWN_REDUNDANCY = 1.5
+#: the calibration recordings' passes (the gesture's first guess, the glide's estimate for the
+#: live rig) give re-seed starts 20 iterations: their poses seed the bundles that fix the rig
+#: for everything after. With 10 the glide's poses, and with them the live rig, came out
+#: differently: the look-back test's glove live 4.08° → 4.36°, seed 4 of it 2.89° → 4.38°.
+CALIBRATION_ABANDON_ITER = 20
 
 #: Start poses per finger (θ_MCP, θ_PIP, φ_MCP in degrees) for (re-)seeding: open hand,
 #: half and full flexion, knuckle-only and PIP-only flexion, ab/adduction both ways.
@@ -58,6 +63,11 @@ class EstimateOptions:
     21 rows for 12 unknowns) do: without the pause a harder glove's pass there made 156
     attempts (8.6 s of a 40 s estimate). The live estimator pauses longer
     (estimator.streaming.RESEED_COOLDOWN_S).
+    abandon_iter: a re-seed start whose data cost after this many iterations is still above
+        the current frame's is given up (Tracker.abandon_iter; −1: never). 10 rather than 20:
+        the harder gloves' estimates 82 s → 62 s for five, sample-real4x8 2.10° → 1.98°,
+        the ordinary bench gloves as they were (issue 14's note). The calibration passes keep
+        CALIBRATION_ABANDON_ITER.
     repair (smoother only): re-track stretches whose windowed χ² shows a wrong branch
     (estimator.solver.repair).
     max_sigma_deg, max_rate_sigma_dps: caps on the filter's standard deviations (see
@@ -88,6 +98,7 @@ class EstimateOptions:
     reseed_floor_ut: float = 1.0
     reseed_cooldown_s: float | None = None
     repair: bool = True
+    abandon_iter: int = 10
     abd_prior_deg: float | None = 15.0
     neighbour_abd_deg: tuple[float, float] | None = (4.0, 8.0)
     max_iter: int = 100
@@ -122,6 +133,9 @@ class EstimateOptions:
                 len(self.neighbour_abd_deg) == 2 and all(map(_positive, self.neighbour_abd_deg))):
             raise InputError(source, "option neighbour_abd_deg must be two positive numbers of "
                              f"degrees (σ, yield), not {self.neighbour_abd_deg}")
+        if not (self.abandon_iter == -1 or self.abandon_iter >= 1):
+            raise InputError(source, "option abandon_iter must be ≥ 1 iterations, or −1 for "
+                             f"never, not {self.abandon_iter}")
         if self.max_iter < 1 or self.block < 1 or self.lookahead < 0:
             raise InputError(source, "max_iter and block must be ≥ 1, lookahead ≥ 0")
         return self

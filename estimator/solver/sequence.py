@@ -35,6 +35,7 @@ def make_tracker(model: _core.Model, options: EstimateOptions, dt: float) -> _co
         options.reseed_chi, options.reseed_gain, dt, options.max_iter, options.seeds(),
         np.radians(options.max_sigma_deg), np.radians(options.max_rate_sigma_dps))
     tracker.reseed_floor_ut = options.reseed_floor_ut
+    tracker.abandon_iter = options.abandon_iter
     tracker.reseed_cooldown = round(options.cooldown_s(model.n_out, 3 * model.n_fingers) / dt)
     sd, yield_, wide = options.pose_prior(model.n_fingers)
     tracker.set_pose_prior(np.zeros(sd.size), sd, yield_, wide)

@@ -9,6 +9,7 @@ import pytest
 from numpy.typing import NDArray
 
 from estimator import threads
+from estimator.errors import InputError
 from estimator.io.poses import Poses
 from estimator.io.recording import Recording
 from estimator.model import compiled_model, geometry, predict_readings
@@ -206,12 +207,12 @@ def test_reseed_starts_that_cannot_win_are_given_up_without_changing_the_estimat
     t = np.arange(40) / 50.0
     mask = np.ones(clean.shape, dtype=np.uint8)
     outcomes = []
-    for abandon in (-1, 20):  # never, the default
+    never = EstimateOptions(prior="filter", noise_ut=0.5, abandon_iter=-1)
+    for options in (never, replace(never, abandon_iter=EstimateOptions.abandon_iter)):
         runs = []
         for y in (clean + 30.0, clean):  # 30 µT left in every reading; the jump alone
-            tracker = make_tracker(compiled_model(geom), EstimateOptions(prior="filter",
-                                                                         noise_ut=0.5), 0.02)
-            tracker.abandon_iter = abandon
+            tracker = make_tracker(compiled_model(geom), options, 0.02)
+            assert tracker.abandon_iter == options.abandon_iter
             tracker.reseed_cooldown = 0
             out = tracker.run(np.ascontiguousarray(y), mask, t, False, 40)
             runs.append((out[0], out[4], tracker.n_multistarts, tracker.n_abandoned))
@@ -225,3 +226,5 @@ def test_reseed_starts_that_cannot_win_are_given_up_without_changing_the_estimat
     jump = outcomes[1][1]
     assert jump[1][20] == 1 and not np.any(jump[1][21:])  # the fist found at once
     assert np.max(np.abs(jump[0][25:] - fist.ravel())) < np.radians(1.0)
+    with pytest.raises(InputError, match="abandon_iter"):
+        replace(never, abandon_iter=0).validate()

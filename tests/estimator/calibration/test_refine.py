@@ -22,15 +22,16 @@ GLOVE = SimulationOptions(noise_ut=0.5, earth_field_ut=48.0, caliper_error_mm=3.
 
 def test_refinement_on_the_recording_lowers_the_error(example_rig: Rig) -> None:
     """Four magnets, eight sensors, caliper rigs: the gesture leaves the bone splits open, the
-    session's curled fingers and fist pin them down. On a short session one glove may come
-    out worse, so the mean over three gloves is judged: 3.2° → 2.7° when written with the
-    thesis' bounds; with hyperextension allowed (issue 14) 3.11° → 2.96°; at 5645b76
-    2.41° → 2.25° (seeds 4–9: 2.63° → 2.49°). The margin is thin: tried changes to the
-    re-seed search moved single gloves by ±1.5° either way and failed it (issue 14's note).
-    bench/pipeline.py 4/8-still (35 s sessions) still gains 2.8° → 2.2°."""
+    session's curled fingers and fist pin them down. On a 14 s session a single glove comes
+    out up to 1° better or worse at small changes to the search (which re-seed is taken
+    where), so the mean over nine gloves is judged. Three gloves (seeds 1–3, until 2026-12-18)
+    could not tell: they passed 2.41° → 2.26° with re-seed starts given up after 20
+    iterations while the nine went 2.47° → 2.45°; with 10 iterations the nine go
+    2.47° → 2.36° (issue 14's note). bench/pipeline.py 4/8-still (35 s sessions) still gains
+    2.8° → 2.2°."""
     rig = two_rows_of_four(example_rig)
     errors: dict[bool, list[float]] = {False: [], True: []}
-    for seed in (1, 2, 3):
+    for seed in range(1, 10):
         glove = replace(GLOVE, seed=seed)
         gesture = simulate(rig, make_motion("gesture", 50.0, 14.0), glove)
         fit = calibrate_fit(gesture.measured_rig, gesture.recording, None)
