@@ -28,14 +28,13 @@ from numpy.typing import NDArray
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench.common import FOUR, rig_with
+from bench.common import FOUR, figure8_iron, rig_with
 from estimator.calibration.fit import calibrate_fit
 from estimator.calibration.gesture import FitCalibration
 from estimator.calibration.iron import IronCalibration
-from estimator.calibration.iron_fit import fit_iron
 from estimator.errors import InputError
 from estimator.io.recording import Recording
-from estimator.pipeline import estimate_recording, usable_readings
+from estimator.pipeline import estimate_recording
 from estimator.rig import Rig
 from estimator.simulate import Simulation, SimulationOptions, make_motion, simulate
 from estimator.simulate.motions import CLINICAL_PHASES, clinical_phase
@@ -103,8 +102,7 @@ def make_takes(scenario: Scenario, seed: int, test_seconds: float | None = None,
     figure8 = simulate(rig, make_motion("figure8", 50.0, 20.0),
                        replace(opts, orientation="figure8")).recording
     measured = draw_glove(rig, opts).measured_rig
-    iron, _ = fit_iron(figure8.raw, usable_readings(measured, figure8, figure8.sensor_ids),
-                       figure8.sensor_ids, "ellipsoid", "figure8")
+    iron = figure8_iron(measured, figure8)
     gesture = simulate(rig, make_motion("gesture", 50.0, 14.0), opts).recording
     fit, thesis, error = None, None, ""
     try:

@@ -27,14 +27,13 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench.common import FOUR, rig_with
+from bench.common import FOUR, figure8_iron, rig_with
 from bench.pipeline import GLOVE
 from estimator import threads
 from estimator.calibration.fit import calibrate_fit
-from estimator.calibration.iron_fit import fit_iron
 from estimator.io import write_recording
 from estimator.io.recording import Recording, read_recording
-from estimator.pipeline import estimate_recording, usable_readings
+from estimator.pipeline import estimate_recording
 from estimator.rig import Rig, load_rig
 from estimator.simulate import make_motion, simulate
 from estimator.simulate.simulator import draw_glove
@@ -82,9 +81,7 @@ def timed(glove: Glove, workers: int) -> tuple[dict[str, float], Timings, float,
     threads.WORKERS = workers
     calibrations: dict[str, float] = {}
     start = time.perf_counter()
-    iron, _ = fit_iron(glove.figure8.raw,
-                       usable_readings(glove.rig, glove.figure8, glove.figure8.sensor_ids),
-                       glove.figure8.sensor_ids, "ellipsoid", "figure8")
+    iron = figure8_iron(glove.rig, glove.figure8)
     calibrations["calibrate iron (figure-eight)"] = time.perf_counter() - start
     start = time.perf_counter()
     fit = calibrate_fit(glove.rig, glove.gesture, iron, glide=glove.glide)

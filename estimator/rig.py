@@ -74,6 +74,11 @@ class Rig:
     def sensor_ids(self) -> list[str]:
         return [s.id for s in self.sensors]
 
+    @property
+    def sensor_rotations(self) -> dict[str, FloatArray]:
+        """Per sensor id, its rotation matrix (columns: its axes in the hand frame)."""
+        return {s.id: s.rotation_matrix for s in self.sensors}
+
     def sensor_index(self, sensor_id: str) -> int:
         return self.sensor_ids.index(sensor_id)
 

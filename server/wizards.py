@@ -129,9 +129,11 @@ def finish(kind: str, rec: Recording, rig: Rig | None, iron: IronCalibration | N
     try:
         if kind == "iron":
             usable = usable_readings(rig, rec, rec.sensor_ids) if rig else np.isfinite(rec.raw)
-            cal, report = fit_iron(rec.raw, usable, rec.sensor_ids, source="the figure-eight")
+            cal, report = fit_iron(rec.raw, usable, rec.sensor_ids, source="the figure-eight",
+                                   rotations=rig.sensor_rotations if rig else None)
             return Result(cal.to_dict(), {"coverage": report.coverage, "spread": report.spread,
                                           "missing_sensors": report.missing,
+                                          "axes_turned_deg": cal.extra.get("axes_turned_deg", {}),
                                           "field_uT": cal.field_ut})
         assert rig is not None
         if kind == "gesture":

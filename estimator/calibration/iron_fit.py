@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
+from estimator.calibration.align import align_axes
 from estimator.calibration.iron import IronCalibration, SensorIron
 from estimator.errors import InputError
 
@@ -49,6 +50,9 @@ class IronFitReport:
     missing: list[str]
     #: per sensor, the frames (indices) whose reading lay far off its sphere and was left out
     dropped: dict[str, list[int]] = field(default_factory=dict)
+    #: per sensor, the turn of its axes found against the others (degrees; estimator.calibration
+    #: .align), where the rig's rotations were given; applied from MIN_TURN_DEG
+    turned: dict[str, float] = field(default_factory=dict)
 
     @property
     def min_coverage(self) -> float:
@@ -165,8 +169,13 @@ _FITS = {"naive": _fit_naive, "freescale": _fit_freescale, "ellipsoid": _fit_ell
 
 def fit_iron(raw: FloatArray, usable: NDArray[np.bool_], sensor_ids: list[str],
              method: IronMethod = "ellipsoid", source: str = "recording",
-             min_coverage: float = MIN_COVERAGE) -> tuple[IronCalibration, IronFitReport]:
+             min_coverage: float = MIN_COVERAGE,
+             rotations: dict[str, FloatArray] | None = None
+             ) -> tuple[IronCalibration, IronFitReport]:
     """Iron calibration of every sensor from raw readings (F, N, 3) µT of a figure-eight.
+
+    rotations: the rig's sensor → hand rotation matrices (Rig.rotations); given, the sensors'
+    axes are also aligned to each other (estimator.calibration.align).
 
     A sensor without MIN_READINGS complete readings (a dead sensor) is left out and listed as
     missing. Raises InputError (naming the source and the sensor) when no sensor is left, when
@@ -192,7 +201,7 @@ def fit_iron(raw: FloatArray, usable: NDArray[np.bool_], sensor_ids: list[str],
         raise InputError(source, f"no sensor has {MIN_READINGS} complete readings (sensor "
                          f"'{sensor_ids[0]}': {complete[0].shape[0]})")
     kept = [(sid, b) for sid, b in zip(sensor_ids, complete, strict=True) if sid not in missing]
-    sensor_ids = [sid for sid, _ in kept]
+    all_ids, sensor_ids = sensor_ids, [sid for sid, _ in kept]
     complete = [b for _, b in kept]
     for sid, b in kept:
         try:
@@ -216,9 +225,15 @@ def fit_iron(raw: FloatArray, usable: NDArray[np.bool_], sensor_ids: list[str],
         sensors[sid] = SensorIron(offsets[n], matrix)
         magnitude = np.linalg.norm((complete[n] - offsets[n]) @ matrix.T, axis=1)
         spreads[sid] = float(np.std(magnitude) / np.mean(magnitude))
-    report = IronFitReport(covers, spreads, missing, dropped)
     extra: dict[str, object] = {"coverage": {k: round(v, 4) for k, v in covers.items()},
                                 "spread": {k: round(v, 6) for k, v in spreads.items()}}
     if missing:
         extra["missing_sensors"] = missing
-    return IronCalibration(method, common, sensors, extra), report
+    cal = IronCalibration(method, common, sensors, extra)
+    turned: dict[str, float] = {}
+    if rotations is not None:
+        clean = usable.copy()
+        for sid, frames in dropped.items():
+            clean[frames, all_ids.index(sid)] = False
+        cal, turned = align_axes(cal, raw, clean, all_ids, rotations)
+    return cal, IronFitReport(covers, spreads, missing, dropped, turned)

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from estimator.calibration.align import MIN_TURN_DEG
 from estimator.calibration.fit import FIT_METHODS, calibrate_fit
 from estimator.calibration.gesture import save_fit
 from estimator.calibration.iron import load_iron, save_iron
@@ -31,7 +32,8 @@ def add_parser(sub: Any) -> None:
     iron.add_argument("-o", "--output", required=True, help="iron calibration JSON to write")
     iron.add_argument("--method", choices=IRON_METHODS, default="ellipsoid",
                       help="naive (thesis min/max), freescale (AN4246), ellipsoid (default)")
-    iron.add_argument("--rig", help="rig JSON (optional): sensor ids and saturation ranges")
+    iron.add_argument("--rig", help="rig JSON (optional): sensor ids, saturation ranges, and the "
+                      "sensors' rotations, on which their axes are aligned to each other")
     iron.add_argument("--min-coverage", type=float, default=MIN_COVERAGE,
                       help=f"reject below this share of orientations (default {MIN_COVERAGE})")
     iron.add_argument("--quiet", action="store_true", help="no summary")
@@ -97,7 +99,7 @@ def run_iron(args: argparse.Namespace) -> int:
         rec = read_with_progress(args.recording, rig, args.quiet)
         usable = usable_readings(rig, rec, rec.sensor_ids) if rig else np.isfinite(rec.raw)
         cal, report = fit_iron(rec.raw, usable, rec.sensor_ids, args.method, rec.source,
-                               args.min_coverage)
+                               args.min_coverage, rig.sensor_rotations if rig else None)
         save_iron(target, cal)
     out = args.output
     for sid, frames in report.dropped.items():
@@ -107,6 +109,11 @@ def run_iron(args: argparse.Namespace) -> int:
     for sid in report.missing:
         print(f"warning: sensor '{sid}' gave no readings; it is left out of {out}",
               file=sys.stderr)
+    if not args.quiet and report.turned:
+        turned = cal.extra.get("axes_turned_deg", {})
+        print("axes aligned on the rig's rotations: " + (", ".join(
+            f"{sid} turned {a:.2f}°" for sid, a in turned.items()) if turned else
+            f"no sensor turned by {MIN_TURN_DEG}° or more"), file=sys.stderr)
     if not args.quiet:
         print(f"iron ({args.method}): field {cal.field_ut:.2f} µT; coverage "
               f"{100 * report.min_coverage:.0f} % (worst sensor); magnitude spread "
