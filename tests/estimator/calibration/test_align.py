@@ -13,10 +13,12 @@ from estimator.calibration.align import MIN_TURN_DEG, mean_rotation, turn_deg
 from estimator.calibration.iron_fit import fit_iron
 from estimator.cli import main
 from estimator.io.recording import write_recording
+from estimator.pipeline import estimate_recording
 from estimator.rig import Rig
 from estimator.simulate import SimulationOptions, make_motion, simulate
 from estimator.simulate.simulator import draw_glove
-from tests.helpers import two_rows_of_four
+from estimator.solver import EstimateOptions
+from tests.helpers import FOUR, two_rows_of_four
 
 FIGURE8 = SimulationOptions(hard_iron_ut=40, soft_iron=0.03, earth_field_ut=48,
                             orientation="figure8", noise_ut=0.5, quantisation_ut=0.16, seed=3)
@@ -87,3 +89,28 @@ def test_cli_aligns_the_axes_given_the_rig(example_rig: Rig, tmp_path: Path,
     assert main(["calibrate", "iron", str(tmp_path / "figure8.csv"),
                  "-o", str(tmp_path / "plain.json")]) == 0
     assert "axes_turned_deg" not in json.loads((tmp_path / "plain.json").read_text())
+
+
+def test_aligned_axes_bring_the_poses_back(example_rig: Rig) -> None:
+    """Four magnets on eight sensors turned 2° (nothing else wrong but iron and noise): the
+    turns misread a nearby magnet's field by several µT, which the poses absorb. With the axes
+    aligned on the figure-eight the median error is back near an untouched bracket's (seen:
+    4.40° turned, 1.36° aligned, 1.21° untouched; the median, because on an 8 s session a
+    wrong branch held for a while moves the mean of even the untouched bracket)."""
+    rig = replace(two_rows_of_four(example_rig), magnets_on=FOUR)
+    errors = []
+    for degrees, rotations in ((2.0, None), (2.0, rig.sensor_rotations), (0.0, None)):
+        glove = replace(FIGURE8, sensor_rotation_deg=degrees)
+        figure8 = simulate(rig, make_motion("figure8", 50.0, 20.0), glove).recording
+        iron, _ = fit_iron(figure8.raw, np.isfinite(figure8.raw), figure8.sensor_ids,
+                           rotations=rotations)
+        # the same glove (seed) without the earth field in the session: iron and noise only
+        test = simulate(rig, make_motion("session", 50.0, 8.0),
+                        replace(glove, earth_field_ut=0.0, orientation="still"))
+        result = estimate_recording(rig, test.recording, EstimateOptions(noise_ut=0.5),
+                                    iron=iron, background="static")
+        errors.append(float(np.nanmedian(np.abs(result.poses().angles
+                                                - test.truth.angles)[:, :, [0, 1, 3]])))
+    turned, aligned, untouched = errors
+    assert aligned < 0.5 * turned, errors
+    assert aligned < untouched + 0.5, errors
