@@ -4,10 +4,6 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from estimator.calibration.iron import IronCalibration
-from estimator.calibration.iron_fit import fit_iron
-from estimator.io.recording import Recording
-from estimator.pipeline import usable_readings
 from estimator.rig import Rig, Sensor, default_rig
 
 
@@ -23,11 +19,3 @@ def rig_with(n_sensors: int, fingers: list[str]) -> Rig:
 
 FOUR = ["index", "middle", "ring", "pinky"]
 
-
-def figure8_iron(rig: Rig, figure8: Recording) -> IronCalibration:
-    """The ellipsoid iron calibration of a figure-eight, the sensors' axes aligned on the rig's
-    rotations (as `maghand calibrate iron --rig` and the wizard do)."""
-    iron, _ = fit_iron(figure8.raw, usable_readings(rig, figure8, figure8.sensor_ids),
-                       figure8.sensor_ids, "ellipsoid", figure8.source,
-                       rotations=rig.sensor_rotations)
-    return iron

@@ -30,11 +30,11 @@ from numpy.typing import NDArray
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench.common import figure8_iron
 from bench.pipeline import SCENARIOS, make_takes
 from estimator.calibration.fit import calibrate_fit
 from estimator.calibration.gesture import FitCalibration
 from estimator.calibration.iron import IronCalibration
+from estimator.calibration.iron_fit import iron_from_figure8
 from estimator.io import read_poses, read_recording
 from estimator.io.recording import Recording
 from estimator.pipeline import estimate_recording
@@ -78,7 +78,7 @@ def simulated(name: str, seed: int, seconds: float) -> Case:
 def sample(folder: Path) -> Case:
     rig = load_rig(folder / "rig.json")
     figure8 = read_recording(folder / "figure8.csv", rig)
-    iron = figure8_iron(rig, figure8)
+    iron, _ = iron_from_figure8(figure8, rig)
     glide = folder / "glide.csv"
     fit = calibrate_fit(rig, read_recording(folder / "gesture.csv", rig), iron,
                         glide=read_recording(glide, rig) if glide.is_file() else None)

@@ -28,10 +28,11 @@ from numpy.typing import NDArray
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench.common import FOUR, figure8_iron, rig_with
+from bench.common import FOUR, rig_with
 from estimator.calibration.fit import calibrate_fit
 from estimator.calibration.gesture import FitCalibration
 from estimator.calibration.iron import IronCalibration
+from estimator.calibration.iron_fit import iron_from_figure8
 from estimator.errors import InputError
 from estimator.io.recording import Recording
 from estimator.pipeline import estimate_recording
@@ -102,7 +103,7 @@ def make_takes(scenario: Scenario, seed: int, test_seconds: float | None = None,
     figure8 = simulate(rig, make_motion("figure8", 50.0, 20.0),
                        replace(opts, orientation="figure8")).recording
     measured = draw_glove(rig, opts).measured_rig
-    iron = figure8_iron(measured, figure8)
+    iron, _ = iron_from_figure8(figure8, measured)
     gesture = simulate(rig, make_motion("gesture", 50.0, 14.0), opts).recording
     fit, thesis, error = None, None, ""
     try:

@@ -27,10 +27,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench.common import FOUR, figure8_iron, rig_with
+from bench.common import FOUR, rig_with
 from bench.pipeline import GLOVE
 from estimator import threads
 from estimator.calibration.fit import calibrate_fit
+from estimator.calibration.iron_fit import iron_from_figure8
 from estimator.io import write_recording
 from estimator.io.recording import Recording, read_recording
 from estimator.pipeline import estimate_recording
@@ -81,7 +82,7 @@ def timed(glove: Glove, workers: int) -> tuple[dict[str, float], Timings, float,
     threads.WORKERS = workers
     calibrations: dict[str, float] = {}
     start = time.perf_counter()
-    iron = figure8_iron(glove.rig, glove.figure8)
+    iron, _ = iron_from_figure8(glove.figure8, glove.rig)
     calibrations["calibrate iron (figure-eight)"] = time.perf_counter() - start
     start = time.perf_counter()
     fit = calibrate_fit(glove.rig, glove.gesture, iron, glide=glove.glide)

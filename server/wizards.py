@@ -22,7 +22,12 @@ from estimator.calibration.gesture import MAX_REST_SPREAD_UT, FitCalibration, ap
 from estimator.calibration.gesture_trace import knuckle_trace
 from estimator.calibration.glide import segment_glide
 from estimator.calibration.iron import IronCalibration, apply_iron
-from estimator.calibration.iron_fit import DIRECTION_CELLS, MIN_COVERAGE, fit_iron, visited_cells
+from estimator.calibration.iron_fit import (
+    DIRECTION_CELLS,
+    MIN_COVERAGE,
+    iron_from_figure8,
+    visited_cells,
+)
 from estimator.errors import InputError
 from estimator.io.recording import Recording
 from estimator.model import geometry, predict_readings
@@ -128,9 +133,7 @@ def finish(kind: str, rec: Recording, rig: Rig | None, iron: IronCalibration | N
         return Result(None, {}, "the take is too short: record until the steps are complete")
     try:
         if kind == "iron":
-            usable = usable_readings(rig, rec, rec.sensor_ids) if rig else np.isfinite(rec.raw)
-            cal, report = fit_iron(rec.raw, usable, rec.sensor_ids, source="the figure-eight",
-                                   rotations=rig.sensor_rotations if rig else None)
+            cal, report = iron_from_figure8(rec, rig, source="the figure-eight")
             return Result(cal.to_dict(), {"coverage": report.coverage, "spread": report.spread,
                                           "missing_sensors": report.missing,
                                           "axes_turned_deg": cal.extra.get("axes_turned_deg", {}),

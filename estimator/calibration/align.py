@@ -82,12 +82,12 @@ def align_axes(cal: IronCalibration, raw: FloatArray, usable: NDArray[np.bool_],
                      @ rotations[s].T for s, n in zip(ids, cols, strict=True)])
     turns = sensor_turns(hand)
     found = {s: round(turn_deg(q), 4) for s, q in zip(ids, turns, strict=True)}
+    applied = {s: a for s, a in found.items() if a >= MIN_TURN_DEG}
     sensors = dict(cal.sensors)
     for s, q in zip(ids, turns, strict=True):
-        if found[s] >= MIN_TURN_DEG:
+        if s in applied:
             r = rotations[s]
             sensors[s] = SensorIron(cal.sensors[s].offset_ut,
                                     r.T @ q @ r @ cal.sensors[s].soft_iron_inv)
-    applied = {s: a for s, a in found.items() if a >= MIN_TURN_DEG}
     extra = {**cal.extra, "axes_turned_deg": applied} if applied else cal.extra
     return replace(cal, sensors=sensors, extra=extra), found

@@ -26,6 +26,9 @@ from scipy.optimize import least_squares
 from estimator.calibration.align import align_axes
 from estimator.calibration.iron import IronCalibration, SensorIron
 from estimator.errors import InputError
+from estimator.io.recording import Recording
+from estimator.pipeline import usable_readings
+from estimator.rig import Rig
 
 FloatArray = NDArray[np.float64]
 IronMethod = Literal["naive", "freescale", "ellipsoid"]
@@ -174,8 +177,8 @@ def fit_iron(raw: FloatArray, usable: NDArray[np.bool_], sensor_ids: list[str],
              ) -> tuple[IronCalibration, IronFitReport]:
     """Iron calibration of every sensor from raw readings (F, N, 3) µT of a figure-eight.
 
-    rotations: the rig's sensor → hand rotation matrices (Rig.rotations); given, the sensors'
-    axes are also aligned to each other (estimator.calibration.align).
+    rotations: the rig's sensor → hand rotation matrices (Rig.sensor_rotations); given, the
+    sensors' axes are also aligned to each other (estimator.calibration.align).
 
     A sensor without MIN_READINGS complete readings (a dead sensor) is left out and listed as
     missing. Raises InputError (naming the source and the sensor) when no sensor is left, when
@@ -237,3 +240,13 @@ def fit_iron(raw: FloatArray, usable: NDArray[np.bool_], sensor_ids: list[str],
             clean[frames, all_ids.index(sid)] = False
         cal, turned = align_axes(cal, raw, clean, all_ids, rotations)
     return cal, IronFitReport(covers, spreads, missing, dropped, turned)
+
+
+def iron_from_figure8(rec: Recording, rig: Rig | None, method: IronMethod = "ellipsoid",
+                      min_coverage: float = MIN_COVERAGE, source: str | None = None
+                      ) -> tuple[IronCalibration, IronFitReport]:
+    """fit_iron on a figure-eight recording: with the rig, saturated readings are left out and
+    the sensors' axes aligned on its rotations; without it, every finite reading is used."""
+    usable = usable_readings(rig, rec, rec.sensor_ids) if rig else np.isfinite(rec.raw)
+    return fit_iron(rec.raw, usable, rec.sensor_ids, method, source or rec.source, min_coverage,
+                    rig.sensor_rotations if rig else None)

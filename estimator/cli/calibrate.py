@@ -12,12 +12,11 @@ from estimator.calibration.align import MIN_TURN_DEG
 from estimator.calibration.fit import FIT_METHODS, calibrate_fit
 from estimator.calibration.gesture import save_fit
 from estimator.calibration.iron import load_iron, save_iron
-from estimator.calibration.iron_fit import IRON_METHODS, MIN_COVERAGE, fit_iron
+from estimator.calibration.iron_fit import IRON_METHODS, MIN_COVERAGE, iron_from_figure8
 from estimator.cli.common import read_with_progress
 from estimator.cli.outputs import Outputs
 from estimator.errors import InputError
 from estimator.io import read_recording
-from estimator.pipeline import usable_readings
 from estimator.rig import load_rig
 
 
@@ -97,9 +96,7 @@ def run_iron(args: argparse.Namespace) -> int:
         target = outputs.add(args.output, "iron calibration", "--output")
         rig = load_rig(args.rig) if args.rig else None
         rec = read_with_progress(args.recording, rig, args.quiet)
-        usable = usable_readings(rig, rec, rec.sensor_ids) if rig else np.isfinite(rec.raw)
-        cal, report = fit_iron(rec.raw, usable, rec.sensor_ids, args.method, rec.source,
-                               args.min_coverage, rig.sensor_rotations if rig else None)
+        cal, report = iron_from_figure8(rec, rig, args.method, args.min_coverage)
         save_iron(target, cal)
     out = args.output
     for sid, frames in report.dropped.items():
