@@ -87,6 +87,24 @@ def distal_frame(states: ArrayLike, dip: ArrayLike = DIP_COUPLING
     return along, lateral, dorsal
 
 
+def tilted_axis(tilt: ArrayLike) -> FloatArray:
+    """The magnet's unit axis in the distal bone's frame (along, lateral, dorsal), (..., 3),
+    for a tilt (..., 2) rad on its ring towards the lateral and dorsal sides: the axis
+    (1, tan lateral, tan dorsal), normalised; no tilt is the bone's own axis."""
+    t = np.tan(np.asarray(tilt, dtype=float))
+    axis = np.concatenate([np.ones((*t.shape[:-1], 1)), t], axis=-1)
+    out: FloatArray = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
+    return out
+
+
+def axis_tilt(axis: ArrayLike) -> FloatArray:
+    """The tilt (..., 2) rad (lateral, dorsal) of unit axes (..., 3) in the distal frame: the
+    inverse of tilted_axis."""
+    a = np.asarray(axis, dtype=float)
+    out: FloatArray = np.arctan2(a[..., 1:], a[..., :1])
+    return out
+
+
 def magnet_pose(states: ArrayLike, mcp: ArrayLike, bones: ArrayLike, polarity: int = 1,
                 offset: ArrayLike | None = None, dip: ArrayLike = DIP_COUPLING,
                 axis: ArrayLike | None = None) -> tuple[FloatArray, FloatArray]:

@@ -24,6 +24,7 @@ from estimator.kinematics import (
     THESIS_UPPER,
     UPPER_BOUNDS,
     magnet_pose,
+    tilted_axis,
 )
 from estimator.rig import Rig
 
@@ -39,7 +40,8 @@ class Geometry:
 
     mcp, bones: (K, 3) m; sensor_positions: (N, 3) m; sensor_rotations: (N, 3, 3), columns are
     the sensor axes in the hand frame; lower, upper: (K, 3) rad bounds; magnet_offset: (K, 3) m,
-    the magnet centre relative to the fingertip point in the distal bone's frame.
+    the magnet centre relative to the fingertip point in the distal bone's frame; magnet_axis:
+    (K, 3) unit, the magnet's axis in that frame (None: along the bone).
     """
 
     fingers: tuple[str, ...]
@@ -58,6 +60,7 @@ class Geometry:
     #: (K, 3) rad: σ of the one-sided prior below 0 (hyperextension must be earned by the
     #: readings; kinematics.EXTENSION_SD); inf or None: none
     extension_sd: FloatArray | None = None
+    magnet_axis: FloatArray | None = None
 
     @property
     def n_fingers(self) -> int:
@@ -109,7 +112,15 @@ def geometry(rig: Rig, fingers: list[str] | None = None,
         upper=np.tile(UPPER_BOUNDS, (k, 1)),
         magnet_offset=np.array([rig.fingers[f].magnet_offset for f in order], dtype=float),
         extension_sd=np.tile(EXTENSION_SD, (k, 1)),
+        magnet_axis=tilted_axis([rig.fingers[f].magnet_tilt for f in order]),
     )
+
+
+def magnet_axes(geom: Geometry) -> FloatArray:
+    """(K, 3): each magnet's unit axis in its distal bone's frame."""
+    if geom.magnet_axis is None:
+        return np.tile([1.0, 0.0, 0.0], (geom.n_fingers, 1))
+    return geom.magnet_axis
 
 
 def thesis_bounded(geom: Geometry) -> Geometry:
@@ -127,6 +138,7 @@ def one_finger(geom: Geometry, k: int) -> Geometry:
     return replace(geom, fingers=geom.fingers[part], mcp=geom.mcp[part], bones=geom.bones[part],
                    lower=geom.lower[part], upper=geom.upper[part],
                    magnet_offset=geom.magnet_offset[part],
+                   magnet_axis=None if geom.magnet_axis is None else geom.magnet_axis[part],
                    extension_sd=None if geom.extension_sd is None else geom.extension_sd[part])
 
 
@@ -136,7 +148,7 @@ def field_at_sensors(geom: Geometry, states: ArrayLike, model: FieldModel = "cyl
     (..., N, 3), or (..., K, N, 3) with per_magnet."""
     x = np.asarray(states, dtype=float)
     centre, axis = magnet_pose(x, geom.mcp, geom.bones, geom.polarity,
-                               geom.magnet_offset)  # (..., K, 3)
+                               geom.magnet_offset, axis=geom.magnet_axis)  # (..., K, 3)
     return magnets_field(geom, centre, axis, model, per_magnet)
 
 
@@ -186,6 +198,7 @@ def compiled_model(geom: Geometry, model: FieldModel = "cylinder") -> _core.Mode
         geom.length, geom.diameter, geom.remanence, geom.polarity, model == "dipole",
         np.ascontiguousarray(geom.lower), np.ascontiguousarray(geom.upper),
         np.ascontiguousarray(geom.magnet_offset),
+        np.ascontiguousarray(magnet_axes(geom)),
     )
     if geom.extension_sd is not None:
         out.set_soft_lower(np.zeros(3 * geom.n_fingers),

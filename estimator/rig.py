@@ -24,14 +24,16 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class Finger:
-    """One finger: MCP joint centre (m, hand frame), bone lengths l1, l2, l3 (m), and the
+    """One finger: MCP joint centre (m, hand frame), bone lengths l1, l2, l3 (m), the
     magnet's mounting offset (m) from the fingertip point in the distal bone's frame (along,
-    lateral, dorsal; kinematics.distal_frame)."""
+    lateral, dorsal; kinematics.distal_frame), and its axis' tilt on the ring (rad, towards the
+    lateral and the dorsal side; kinematics.tilted_axis)."""
 
     name: str
     mcp: tuple[float, float, float]
     bones: tuple[float, float, float]
     magnet_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    magnet_tilt: tuple[float, float] = (0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -97,6 +99,8 @@ class Rig:
                                             "bones_mm": [_mm(v) for v in f.bones]}
             if any(f.magnet_offset):
                 dims["magnet_offset_mm"] = [_mm(v) for v in f.magnet_offset]
+            if any(f.magnet_tilt):
+                dims["magnet_tilt_deg"] = tilt_deg(f.magnet_tilt)
             out["fingers"][f.name] = dims
         sensors = []
         for s in self.sensors:
@@ -181,7 +185,8 @@ def rig_from_dict(data: Any, source: str = "rig") -> Rig:
             offset = _vector(entry["magnet_offset_mm"], f"{key}.magnet_offset_mm", source)
             if max(abs(v) for v in offset) > 30.0:
                 raise InputError(source, f"key '{key}.magnet_offset_mm' must be within ±30 mm")
-        fingers[name] = Finger(name, _si(mcp), _si(bones), _si(offset))
+        tilt = read_tilt_deg(entry, key, source)
+        fingers[name] = Finger(name, _si(mcp), _si(bones), _si(offset), tilt)
     fingers = {n: fingers[n] for n in FINGERS if n in fingers}
 
     sensors_raw = _require(data, "sensors", list, source)
@@ -239,6 +244,31 @@ def _vector(value: Any, key: str, source: str) -> tuple[float, float, float]:
         raise InputError(source, f"key '{key}' must be a list of three numbers")
     x, y, z = (_number(v, key, source) for v in value)
     return (x, y, z)
+
+
+#: the largest magnet tilt a rig or fit file may give (degrees)
+MAX_TILT_DEG = 30.0
+
+
+def tilt_deg(tilt: tuple[float, float]) -> list[float]:
+    """A magnet tilt (rad) as the files write it: degrees, lateral then dorsal."""
+    return [round(math.degrees(v), 3) for v in tilt]
+
+
+def read_tilt_deg(entry: dict[str, Any], key: str, source: str) -> tuple[float, float]:
+    """The optional 'magnet_tilt_deg' [lateral, dorsal] of a finger entry, in rad."""
+    if "magnet_tilt_deg" not in entry:
+        return (0.0, 0.0)
+    raw = entry["magnet_tilt_deg"]
+    if not isinstance(raw, list) or len(raw) != 2 or not all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+            for v in raw):
+        raise InputError(source, f"key '{key}.magnet_tilt_deg' must be two numbers "
+                         "(lateral, dorsal degrees)")
+    if max(abs(v) for v in raw) > MAX_TILT_DEG:
+        raise InputError(source, f"key '{key}.magnet_tilt_deg' must be within "
+                         f"±{MAX_TILT_DEG:g}°")
+    return (math.radians(raw[0]), math.radians(raw[1]))
 
 
 def _si(mm: tuple[float, float, float]) -> tuple[float, float, float]:

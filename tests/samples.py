@@ -67,8 +67,14 @@ def magpylib_readings(rig: Rig, states: ArrayLike) -> FloatArray:
         bone = Rotation.from_euler("ZY", np.stack([phi, theta], -1).reshape(-1, 2))
         length = np.array([f.bones[i] for f in fingers])[:, None]
         tip += length * bone.apply([1.0, 0.0, 0.0]).reshape(x.shape)
-    # the cylinder's own axis is z: R_z(φ) R_y(Θ3 + 90°) takes it to d3
-    axis = Rotation.from_euler("ZY", np.stack([phi, cumulative[2] + np.pi / 2], -1).reshape(-1, 2))
+    # the cylinder's own axis is z: R_z(φ) R_y(Θ3 + 90°) takes it to d3; a magnet tilted on
+    # its ring first points z at (1, tan lateral, tan dorsal) of the distal frame (x, y, z)
+    axis = Rotation.from_euler("ZY", np.stack([phi, cumulative[2]], -1).reshape(-1, 2))
+    tilted = []
+    for f in fingers:
+        lean = np.array([1.0, np.tan(f.magnet_tilt[0]), np.tan(f.magnet_tilt[1])])
+        tilted.append(Rotation.align_vectors([lean], [[0.0, 0.0, 1.0]])[0])
+    axis = axis * Rotation.concatenate(tilted * x.shape[0])
     sensors = np.array([s.position for s in rig.sensors], dtype=float)  # (N, 3)
     n_rows, n_sensors = tip.size // 3, len(sensors)
     m = rig.magnet

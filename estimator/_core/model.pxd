@@ -13,6 +13,7 @@ cdef class ForwardModel:
     cdef double mcp[MAXK][3]
     cdef double bones[MAXK][3]
     cdef double moff[MAXK][3]
+    cdef double maxis[MAXK][3]  # the magnet's unit axis in the distal frame
     cdef double spos[MAXN][3]
     cdef double srot[MAXN][9]
     cdef double radius, half_length, scale, polarity

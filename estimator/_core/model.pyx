@@ -30,7 +30,8 @@ cdef class ForwardModel:
     def __init__(self, double[:, ::1] mcp, double[:, ::1] bones, double[:, ::1] sensor_positions,
                  double[:, :, ::1] sensor_rotations, double length, double diameter,
                  double remanence, int polarity, bint dipole, double[:, ::1] lower,
-                 double[:, ::1] upper, double[:, ::1] magnet_offset):
+                 double[:, ::1] upper, double[:, ::1] magnet_offset,
+                 double[:, ::1] magnet_axis=None):
         cdef int k, n, i, j
         self.n_fingers = mcp.shape[0]
         self.n_sensors = sensor_positions.shape[0]
@@ -52,6 +53,10 @@ cdef class ForwardModel:
                 self.mcp[k][j] = mcp[k, j]
                 self.bones[k][j] = bones[k, j]
                 self.moff[k][j] = magnet_offset[k, j]
+                if magnet_axis is None:
+                    self.maxis[k][j] = 1.0 if j == 0 else 0.0
+                else:
+                    self.maxis[k][j] = magnet_axis[k, j]
                 self.lo[3 * k + j] = lower[k, j]
                 self.hi[3 * k + j] = upper[k, j]
         for n in range(self.n_sensors):
@@ -69,7 +74,7 @@ cdef class ForwardModel:
         cdef double s[3]
         cdef double fac[3]
         cdef double cp = cos(x[2]), sp = sin(x[2])
-        cdef double l, oa, ol, od
+        cdef double l, oa, ol, od, a0, a1, a2
         cdef double d3[3]
         cdef double n3[3]
         cdef int i, j
@@ -122,18 +127,21 @@ cdef class ForwardModel:
             # ∂/∂φ: ∂d3 = (−d3_y, d3_x, 0), ∂lateral = (−cφ, −sφ, 0), ∂n3 = (−n3_y, n3_x, 0)
             dT[2] += -oa * d3[1] - ol * cp - od * n3[1]
             dT[5] += oa * d3[0] - ol * sp + od * n3[0]
-        u[0] = self.polarity * cp * c[2]
-        u[1] = self.polarity * sp * c[2]
-        u[2] = -self.polarity * s[2]
+        # the axis in the distal frame (a0 along d3, a1 lateral, a2 dorsal); ∂/∂Θ3 of
+        # a0 d3 + a2 n3 is a2 d3 − a0 n3, ∂/∂φ turns it about z
+        a0 = self.polarity * self.maxis[k][0]
+        a1 = self.polarity * self.maxis[k][1]
+        a2 = self.polarity * self.maxis[k][2]
+        u[0] = a0 * d3[0] - a1 * sp + a2 * n3[0]
+        u[1] = a0 * d3[1] + a1 * cp + a2 * n3[1]
+        u[2] = a0 * d3[2] + a2 * n3[2]
         if du != NULL:
-            du[0] = self.polarity * (-cp * s[2])
-            du[3] = self.polarity * (-sp * s[2])
-            du[6] = self.polarity * (-c[2])
-            du[1] = fac[2] * du[0]
-            du[4] = fac[2] * du[3]
-            du[7] = fac[2] * du[6]
-            du[2] = self.polarity * (-sp * c[2])
-            du[5] = self.polarity * (cp * c[2])
+            for i in range(3):
+                l = a2 * d3[i] - a0 * n3[i]
+                du[3 * i] = l
+                du[3 * i + 1] = fac[2] * l
+            du[2] = -u[1]
+            du[5] = u[0]
             du[8] = 0.0
 
     cdef void finger_readings(self, int k, const double* xk, double* out, bint add) noexcept nogil:

@@ -36,6 +36,8 @@ MAX_FRAMES = 250  # gesture frames used by the bundle adjustment
 #: noise (chosen on bench/pipeline.py --glide seeds 10, 11: 1/4 seed 10 at 2.5× improved
 #: 1.72° → 1.15°, seed 11 at 3.4× worsened 2.82° → 7.0°)
 GLIDE_MAX_RESIDUAL = 3.0
+#: a magnet tilt fitted on the glide (one finger) is kept from this size on (degrees)
+MIN_TILT_DEG = 3.0
 
 
 FIT_METHODS = ("selfcal", "thesis")
@@ -128,6 +130,15 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
                                          "glide": slice(used.size, None)}
     cal = self_calibrate(geom, readings, usable, states, background_h, noise, chosen,
                          state_mean=means, state_sd=widths, groups=groups)
+    if chosen.tilt_rad > 0:
+        largest = float(np.degrees(np.max(np.abs(cal.correction.tilt_delta))))
+        kept = largest >= MIN_TILT_DEG
+        common["magnet_tilt"] = {"fitted": kept, "largest_deg": round(largest, 2),
+                                 "min_deg": MIN_TILT_DEG}
+        if not kept:  # a tilt this small is what the rig's other errors mimic: hold it
+            chosen = replace(chosen, tilt_rad=0.0)
+            cal = self_calibrate(geom, readings, usable, states, background_h, noise, chosen,
+                                 state_mean=means, state_sd=widths, groups=groups)
     if glide is not None and cal.residual_ut > GLIDE_MAX_RESIDUAL * noise:
         # the curled poses do not fit the corrected rig (the model misses something there, or
         # the fit found a wrong corner): keep what the gesture alone says, and say so

@@ -16,8 +16,9 @@ fit.json keys (version 1):
   background-free readings, and (method "selfcal") its corrected position in the hand frame;
 - "sensor_background": "uniform" (R_nᵀ background_H: one finger) or "rest" (several fingers:
   each sensor's rest reading minus the fitted model's open hand);
-- "fingers": {name: {"mcp_mm": [...], "bones_mm": [...], "magnet_offset_mm": [...]}} — the
-  corrected hand dimensions and magnet mounting offsets (as in the rig file);
+- "fingers": {name: {"mcp_mm": [...], "bones_mm": [...], "magnet_offset_mm": [...],
+  "magnet_tilt_deg": [lateral, dorsal] (when not 0)}} — the corrected hand dimensions, magnet
+  mounting offsets and magnet axis tilts (as in the rig file);
 - "identifiability": {parameter: {"value", "sd", "prior_sd"}}; "residual_uT";
 - "segments": {"rest": [t0, t1], "bends": [[t0, t1], ...]};
 - "live" (optional; a self-calibration from a gesture and a tendon glide, several fingers):
@@ -39,8 +40,9 @@ from scipy.spatial.transform import Rotation
 from estimator.errors import InputError
 from estimator.io.recording import Recording, check_field_ut
 from estimator.jsonfile import number_array, read_json_object
-from estimator.model import Geometry
-from estimator.rig import Finger, Rig, check_finger_mm
+from estimator.kinematics import axis_tilt
+from estimator.model import Geometry, magnet_axes
+from estimator.rig import Finger, Rig, check_finger_mm, read_tilt_deg, tilt_deg
 
 FloatArray = NDArray[np.float64]
 
@@ -139,8 +141,7 @@ class FitCalibration:
                                "gain": round(self.gain, 6),
                                "background_H_uT": [round(float(v), 4) for v in self.background_h_ut],
                                "sensors": sensors,
-                               "fingers": {name: {"mcp_mm": _mm(f.mcp), "bones_mm": _mm(f.bones),
-                                                  "magnet_offset_mm": _mm(f.magnet_offset)}
+                               "fingers": {name: _finger_entry(f)
                                            for name, f in self.fingers.items()}}
         if self.earth_field_world_ut is not None:
             out["earth_field_world_uT"] = [round(float(v), 4) for v in self.earth_field_world_ut]
@@ -149,6 +150,14 @@ class FitCalibration:
             out["live"] = {"source": self.live.extra.get("live_source", ""),
                            **{key: full[key] for key in LIVE_KEYS}}
         return out
+
+
+def _finger_entry(f: Finger) -> dict[str, list[float]]:
+    entry = {"mcp_mm": _mm(f.mcp), "bones_mm": _mm(f.bones),
+             "magnet_offset_mm": _mm(f.magnet_offset)}
+    if any(f.magnet_tilt):
+        entry["magnet_tilt_deg"] = tilt_deg(f.magnet_tilt)
+    return entry
 
 
 def _mm(metres: tuple[float, float, float]) -> list[float]:
@@ -220,9 +229,10 @@ def fit_from_dict(data: dict[str, Any], source: str, sensor_ids: list[str],
                 if np.any(np.abs(offset) > 30):
                     raise InputError(source, f"key 'fingers.{name}.magnet_offset_mm' must be "
                                      "within ±30 mm")
+            tilt = read_tilt_deg(entry, f"fingers.{name}", source)
             mcp, bones, offset = mcp / 1e3, bones / 1e3, offset / 1e3
             dims[name] = Finger(name, (mcp[0], mcp[1], mcp[2]), (bones[0], bones[1], bones[2]),
-                                (offset[0], offset[1], offset[2]))
+                                (offset[0], offset[1], offset[2]), tilt)
     earth = data.get("earth_field_world_uT")
     world = number_array(earth, (3,), "earth_field_world_uT", source) if earth is not None else None
     method = data.get("method", "selfcal")
@@ -251,8 +261,9 @@ def fit_from_dict(data: dict[str, Any], source: str, sensor_ids: list[str],
 def fingers_of(geom: Geometry) -> dict[str, Finger]:
     """The hand dimensions and magnet offsets (SI) of a corrected geometry, as a fit keeps
     them: the inverse of apply_fit_to_rig for the fingers."""
+    tilt = axis_tilt(magnet_axes(geom))
     return {name: Finger(name, triple(geom.mcp[i]), triple(geom.bones[i]),
-                         triple(geom.magnet_offset[i]))
+                         triple(geom.magnet_offset[i]), (float(tilt[i, 0]), float(tilt[i, 1])))
             for i, name in enumerate(geom.fingers)}
 
 

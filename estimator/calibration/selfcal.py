@@ -2,9 +2,9 @@
 
 Unknowns: the finger states of every used frame, and the rig corrections — a common gain
 (effective remanence × sensor gain), the uniform background field in the hand frame (the same
-vector at every sensor of the rigid bracket), each finger's MCP joint centre, bone lengths and
+vector at every sensor of the rigid bracket), each finger's MCP joint centre, bone lengths,
 the magnet's mounting offset across the distal bone (lateral, dorsal; the offset along the bone
-is the distal length).
+is the distal length) and, where a prior allows it, the tilt of the magnet's axis on its ring.
 The caliper values are priors (σ given below); PIP/DIP and ab/adduction have priors at 0
 because the gesture keeps them straight. From one frame this is hopeless (the thesis found so);
 over hundreds of frames with the priors it is well posed, and the posterior standard
@@ -20,10 +20,12 @@ from numpy.typing import NDArray
 
 from estimator import _core
 from estimator.calibration.bundle import GaussianPriors, frame_information, solve_bundle
+from estimator.kinematics import axis_tilt, tilted_axis
 from estimator.model import (
     FieldModel,
     Geometry,
     compiled_model,
+    magnet_axes,
     one_finger,
     thesis_bounded,
     uniform_basis,
@@ -37,6 +39,9 @@ DIFF_STEP_M = 1e-6
 #: 1.5 mm 1.86° (gesture only 2.27°); the wider one, nearer a caliper's real error, is kept
 GLIDE_BONE_M = 0.0015
 GLIDE_MAGNET_M = 0.002
+GLIDE_TILT_RAD = float(np.radians(5.0))
+#: the prior sd that holds a global at its prior (its Jacobian is not computed)
+HELD = 1e-9
 
 
 @dataclass(frozen=True)
@@ -61,6 +66,8 @@ class Priors:
     magnet_m: float = 0.001
     background_ut: float = np.inf  # µT, around the rest phase's estimate; none by default
     sensor_m: float = 0.0003  # 0: sensor positions held at the rig's values
+    #: the magnet axis' tilt on its ring (rad, lateral and dorsal); 0: held at the rig's
+    tilt_rad: float = 0.0
     mcp_rad: float = np.inf
     pip_rad: float = np.radians(8.0)
     abd_rad: float = np.radians(5.0)
@@ -71,7 +78,8 @@ def default_priors(n_fingers: int, glide: bool = False) -> Priors:
     tendon glide, whose curled poses tell the bones apart, the bones and magnet offsets freer."""
     priors = Priors() if n_fingers > 1 else replace(Priors(), sensor_m=0.0)
     if glide:
-        priors = replace(priors, bone_m=GLIDE_BONE_M, magnet_m=GLIDE_MAGNET_M)
+        priors = replace(priors, bone_m=GLIDE_BONE_M, magnet_m=GLIDE_MAGNET_M,
+                         tilt_rad=GLIDE_TILT_RAD if n_fingers == 1 else 0.0)
     return priors
 
 
@@ -79,7 +87,8 @@ def default_priors(n_fingers: int, glide: bool = False) -> Priors:
 class RigCorrection:
     """gain: multiplies the magnets' field; background_h (3,) µT: uniform field in the hand
     frame; mcp_delta, bone_delta, offset_delta (K, 3) m: added to the caliper values and to the
-    magnets' mounting offsets; sensor_delta (N, 3) m: added to the sensor positions."""
+    magnets' mounting offsets; sensor_delta (N, 3) m: added to the sensor positions;
+    tilt_delta (K, 2) rad: added to the magnets' tilts (lateral, dorsal)."""
 
     gain: float
     background_h: FloatArray
@@ -87,12 +96,16 @@ class RigCorrection:
     bone_delta: FloatArray
     offset_delta: FloatArray
     sensor_delta: FloatArray
+    tilt_delta: FloatArray
 
     def apply(self, geom: Geometry) -> Geometry:
+        axis = geom.magnet_axis
+        if np.any(self.tilt_delta):
+            axis = tilted_axis(axis_tilt(magnet_axes(geom)) + self.tilt_delta)
         return replace(geom, mcp=geom.mcp + self.mcp_delta, bones=geom.bones + self.bone_delta,
                        magnet_offset=geom.magnet_offset + self.offset_delta,
                        sensor_positions=geom.sensor_positions + self.sensor_delta,
-                       remanence=geom.remanence * self.gain)
+                       remanence=geom.remanence * self.gain, magnet_axis=axis)
 
 
 @dataclass(frozen=True)
@@ -130,14 +143,16 @@ def self_calibrate(geom: Geometry, readings: FloatArray, usable: NDArray[np.bool
     readings are subtracted too and the uniform background is held at 0. groups: name → the
     frames of one recording, for `group_sd`."""
     fit_sensors = priors.sensor_m > 0
-    problem = _Problem(geom, readings, usable, noise_ut, model, fit_sensors, anchored)
+    problem = _Problem(geom, readings, usable, noise_ut, model, fit_sensors, anchored,
+                       priors.tilt_rad > 0)
     k = geom.n_fingers
     n_sensor = 3 * geom.n_sensors if fit_sensors else 0
-    n_glob = 4 + 8 * k + n_sensor
+    n_glob = 4 + 10 * k + n_sensor
     background_sd = 1e-6 if anchored else priors.background_ut
     global_sd = np.concatenate([[priors.gain], np.full(3, background_sd),
                                 np.full(3 * k, priors.mcp_m),
                                 np.full(3 * k, priors.bone_m), np.full(2 * k, priors.magnet_m),
+                                np.full(2 * k, priors.tilt_rad if priors.tilt_rad > 0 else HELD),
                                 np.full(n_sensor, priors.sensor_m)])
     widths = np.tile([priors.mcp_rad, priors.pip_rad, priors.abd_rad], k) if state_sd is None \
         else state_sd.reshape(state_sd.shape[0], -1)
@@ -180,14 +195,15 @@ class _Problem:
     """Per-frame residuals (data over σ, masked) and their Jacobians on the compiled model.
 
     Globals: gain − 1, background (3), MCP deltas (3K), bone deltas (3K), magnet offsets
-    across the bone (lateral, dorsal; 2K), with fit_sensors the sensor position deltas (3N).
+    across the bone (lateral, dorsal; 2K), magnet tilts (lateral, dorsal rad; 2K, held unless
+    fit_tilt), with fit_sensors the sensor position deltas (3N).
     States: each frame's finger states (3K)."""
 
     def __init__(self, geom: Geometry, readings: FloatArray, usable: NDArray[np.bool_],
                  noise_ut: float, model: FieldModel, fit_sensors: bool,
-                 anchored: bool = False) -> None:
+                 anchored: bool = False, fit_tilt: bool = False) -> None:
         self.geom, self.model_kind, self.fit_sensors = geom, model, fit_sensors
-        self.anchored = anchored
+        self.anchored, self.fit_tilt = anchored, fit_tilt
         n_frames, m = readings.shape[0], 3 * geom.n_sensors
         self.mask = usable.reshape(n_frames, m).astype(bool)
         self.weight = self.mask / noise_ut
@@ -200,20 +216,23 @@ class _Problem:
         offset[:, 1:] = g[4 + 6 * k:4 + 8 * k].reshape(k, 2)
         return RigCorrection(1.0 + g[0], g[1:4], g[4:4 + 3 * k].reshape(k, 3),
                              g[4 + 3 * k:4 + 6 * k].reshape(k, 3), offset,
-                             g[4 + 8 * k:].reshape(-1, 3) if self.fit_sensors
-                             else np.zeros((self.geom.n_sensors, 3)))
+                             g[4 + 10 * k:].reshape(-1, 3) if self.fit_sensors
+                             else np.zeros((self.geom.n_sensors, 3)),
+                             g[4 + 8 * k:4 + 10 * k].reshape(k, 2))
 
     def _model(self, g: FloatArray) -> _core.Model:
         return compiled_model(self.correction(g).apply(self.geom), self.model_kind)
 
     def _finger_globals(self, f: int) -> list[int]:
-        """The globals that move finger f's magnet: its MCP (3), bones (3), magnet offset (2)."""
+        """The globals that move finger f's magnet: its MCP (3), bones (3), magnet offset (2)
+        and, when fitted, its magnet's tilt (2)."""
         k = self.geom.n_fingers
+        tilt = [4 + 8 * k + 2 * f, 5 + 8 * k + 2 * f] if self.fit_tilt else []
         return [*range(4 + 3 * f, 7 + 3 * f), *range(4 + 3 * k + 3 * f, 7 + 3 * k + 3 * f),
-                4 + 6 * k + 2 * f, 5 + 6 * k + 2 * f]
+                4 + 6 * k + 2 * f, 5 + 6 * k + 2 * f, *tilt]
 
     def _finger_columns(self, g: FloatArray, xs: FloatArray, f: int) -> FloatArray:
-        """∂ magnets' readings / ∂ finger f's globals, (F, 3N, 8), by forward differences of
+        """∂ magnets' readings / ∂ finger f's globals, (F, 3N, 8 or 10), by forward differences of
         that finger's share alone (the only one they move)."""
         xf = np.ascontiguousarray(xs[:, 3 * f:3 * f + 3])
         base = self._fields(self._finger_model(g, f), xf)
@@ -247,7 +266,7 @@ class _Problem:
         xs = np.ascontiguousarray(x)
         magnets = self._fields(model, xs)
         r = self._data(magnets, g)
-        jg = np.empty((*r.shape, g.size))
+        jg = np.zeros((*r.shape, g.size))
         jg[:, :, 0] = -magnets / (1.0 + g[0])  # the field is linear in the gain
         jg[:, :, 1:4] = -self.basis
         k = self.geom.n_fingers
@@ -256,8 +275,7 @@ class _Problem:
         if self.fit_sensors:
             # a sensor's readings depend on its own position only: moving every sensor along
             # one axis at once gives all of their derivatives along it from one prediction
-            first = 4 + 8 * k
-            jg[:, :, first:] = 0.0
+            first = 4 + 10 * k
             for axis in range(3):
                 step = np.zeros_like(g)
                 step[first + axis::3] = DIFF_STEP_M
@@ -279,9 +297,13 @@ def _report(g: FloatArray, sd: FloatArray, prior: FloatArray,
     names += [f"{f}_mcp_{a}_mm" for f in geom.fingers for a in "xyz"]
     names += [f"{f}_{b}_mm" for f in geom.fingers for b in ("proximal", "middle", "distal")]
     names += [f"{f}_magnet_{side}_mm" for f in geom.fingers for side in ("lateral", "dorsal")]
+    names += [f"{f}_magnet_tilt_{side}_deg" for f in geom.fingers
+              for side in ("lateral", "dorsal")]
     if g.size > len(names):
         names += [f"{s}_position_{a}_mm" for s in geom.sensor_ids for a in "xyz"]
-    scale = np.concatenate([[1.0, 1.0, 1.0, 1.0], np.full(g.size - 4, 1e3)])
+    k = geom.n_fingers
+    scale = np.concatenate([[1.0, 1.0, 1.0, 1.0], np.full(8 * k, 1e3),
+                            np.full(2 * k, np.degrees(1.0)), np.full(g.size - 4 - 10 * k, 1e3)])
     value = g + np.concatenate([[1.0], np.zeros(g.size - 1)])
     return {name: (float(value[i] * scale[i]), float(sd[i] * scale[i]), float(prior[i] * scale[i]))
-            for i, name in enumerate(names)}
+            for i, name in enumerate(names) if prior[i] != HELD}

@@ -97,6 +97,31 @@ def test_model_matches_magpylib_with_turned_sensors_and_reversed_magnets(example
                                atol=1e-9 * np.abs(reference).max())
 
 
+def test_tilted_magnets_match_magpylib(example_rig: Rig) -> None:
+    """Magnets tilted on their rings (rig key magnet_tilt_deg): the numpy model, the compiled
+    one and its Jacobian agree with magpylib's cylinders turned the same way."""
+    tilts = {"index": (4.0, -3.0), "middle": (-6.0, 8.0), "ring": (0.0, 12.0), "pinky": (9.0, 0.0)}
+    fingers = {name: replace(f, magnet_tilt=tuple(np.radians(tilts[name])))
+               for name, f in example_rig.fingers.items()}
+    rig = replace(example_rig, fingers=fingers)
+    geom = geometry(rig)
+    states = np.random.default_rng(5).uniform(geom.lower, geom.upper, size=(60, 4, 3))
+    reference = magpylib_readings(rig, states)
+    untilted = magpylib_readings(example_rig, states)
+    assert np.max(np.abs(reference - untilted)) > 20.0  # µT: the tilt is seen
+    np.testing.assert_allclose(predict_readings(geom, states), reference,
+                               atol=1e-9 * np.abs(reference).max())
+    cm = compiled_model(geom)
+    flat = np.ascontiguousarray(states.reshape(60, -1))
+    np.testing.assert_allclose(cm.predict(flat), reference.reshape(60, -1),
+                               atol=1e-9 * np.abs(reference).max())
+    h = 1e-7
+    for x in flat[:5]:
+        numeric = np.column_stack([(cm.predict((x + h * e)[None])[0] - cm.predict((x - h * e)[None])[0])
+                                   / (2 * h) for e in np.eye(x.size)])
+        assert np.max(np.abs(cm.jacobian(x) - numeric)) < 1e-6 * np.abs(numeric).max()
+
+
 def test_jacobians_of_many_states_are_each_states_jacobian(example_rig: Rig) -> None:
     geom = geometry(example_rig)
     cm = compiled_model(geom)

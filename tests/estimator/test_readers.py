@@ -30,6 +30,12 @@ def test_rig_round_trip(example_rig: Rig) -> None:
     assert data["fingers"]["index"]["magnet_offset_mm"] == [0.0, -1.0, 2.5]
     assert "magnet_offset_mm" not in data["fingers"]["middle"]
     assert rig_from_dict(data) == offset
+    tilted = replace(index, magnet_tilt=(np.radians(2.5), np.radians(-4.0)))
+    data = replace(example_rig, fingers={**example_rig.fingers, "index": tilted}).to_dict()
+    assert data["fingers"]["index"]["magnet_tilt_deg"] == [2.5, -4.0]
+    assert "magnet_tilt_deg" not in data["fingers"]["middle"]
+    read_back = rig_from_dict(data).fingers["index"].magnet_tilt
+    np.testing.assert_allclose(read_back, tilted.magnet_tilt, atol=1e-12)
 
 
 @pytest.mark.parametrize(("text", "message"), [
@@ -50,6 +56,12 @@ def test_rig_round_trip(example_rig: Rig) -> None:
     ('{"fingers": {"index": {"mcp_mm": [1,2,3], "bones_mm": [1,2,3], "magnet_offset_mm": '
      '"x"}}, "sensors": [{"id": "a", "position_mm": [0,0,0]}]}',
      "magnet_offset_mm' must be a list of three numbers"),
+    ('{"fingers": {"index": {"mcp_mm": [1,2,3], "bones_mm": [1,2,3], "magnet_tilt_deg": '
+     '[0, 45]}}, "sensors": [{"id": "a", "position_mm": [0,0,0]}]}',
+     "fingers.index.magnet_tilt_deg' must be within ±30°"),
+    ('{"fingers": {"index": {"mcp_mm": [1,2,3], "bones_mm": [1,2,3], "magnet_tilt_deg": '
+     '[1, 2, 3]}}, "sensors": [{"id": "a", "position_mm": [0,0,0]}]}',
+     "magnet_tilt_deg' must be two numbers (lateral, dorsal degrees)"),
     ('{"fingers": {}, "sensors": [{"id": "a", "position_mm": [0,0,0]}, {"id": "a", '
      '"position_mm": [1,0,0]}]}', "duplicate sensor id 'a'"),
     ('{"fingers": {}, "sensors": [{"id": "a", "position_mm": [0,0,0], "rotation": '

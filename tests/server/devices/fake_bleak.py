@@ -161,7 +161,8 @@ class FakeBracket:
         """The (N, 3) µT the bracket reads at sample seq: whole counts, so exact on the wire."""
         k = np.arange(self.n)[:, None] * 11 + np.arange(3)[None, :] * 5
         counts = ((seq * 37 + k) % 4001 - 2000).astype(np.float64)
-        return counts * float(np.float32(self.scale))
+        raw: FloatArray = counts * float(np.float32(self.scale))
+        return raw
 
     @property
     def scale(self) -> float:
