@@ -1,0 +1,50 @@
+"""Issue 14's clinical range-of-motion session (spread, hyperextension, a flexion while
+abducted, a fist) on the bench's four-finger, eight-sensor glove (bench/pipeline.py's
+4/8-clinical, a seed not used to choose the priors): the whole pipeline — iron from a
+figure-eight, the fit from a gesture and a tendon glide, the offline estimate and the live
+estimator — against the simulator's truth and issue 14's targets."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bench.live import Case, live
+from bench.pipeline import PHASE_TARGETS, SCENARIOS, make_takes
+from estimator.pipeline import estimate_recording
+from estimator.simulate.motions import clinical_phase
+from estimator.solver import EstimateOptions
+
+
+@pytest.fixture(scope="module")
+def case() -> Case:
+    scenario = next(s for s in SCENARIOS if s.name == "4/8-clinical")
+    takes = make_takes(scenario, 3, None, glide=True)
+    assert takes.glide_fit is not None, takes.fit_error
+    return Case("4/8-clinical seed 3", takes.measured_rig, takes.iron, takes.glide_fit,
+                takes.test.recording, takes.test.truth.angles)
+
+
+def test_the_clinical_session_meets_its_targets(case: Case) -> None:
+    angles = estimate_recording(case.rig, case.test, EstimateOptions(), iron=case.iron,
+                                fit=case.fit).poses().angles
+    error = np.abs(angles - case.truth)[:, :, [0, 1, 3]]  # MCP, PIP, ab/adduction
+    assert np.mean(np.isfinite(error[:, :, 0])) >= 0.99
+    assert np.nanmean(error) <= 2.5
+    phase = np.array(clinical_phase(case.test.t))
+    for name, target in PHASE_TARGETS.items():
+        assert np.nanmean(error[phase == name]) <= target, name
+    # the MCPs past −20° (the index, middle, ring to −26°, the little finger alone to −45°)
+    # read as hyperextension, not pinned at straight as the thesis' bounds would have them;
+    # the ring, weakly seen here, reads about −11° for −26°
+    for k in range(case.truth.shape[1]):
+        deep = case.truth[:, k, 0] < -20.0
+        assert deep.sum() > 50
+        assert np.mean(angles[deep, k, 0]) < -10.0
+    deep_error = [np.mean(np.abs(angles[:, k, 0] - case.truth[:, k, 0])[case.truth[:, k, 0] < -20.0])
+                  for k in range(case.truth.shape[1])]
+    assert np.mean(deep_error) < 8.0
+
+
+def test_the_live_estimator_on_the_clinical_session(case: Case) -> None:
+    assert np.nanmean(live(case).error) <= 3.5
