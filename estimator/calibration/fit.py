@@ -145,6 +145,7 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
         common["glide"] = {**held.summary, "used": False,
                            "reason": f"residual {cal.residual_ut:.2f} µT with the glide, more "
                                      f"than {GLIDE_MAX_RESIDUAL:g}× the noise ({noise:.2f} µT)"}
+        common.pop("magnet_tilt", None)  # what the glide's fit said of the tilt goes with it
         chosen = priors or default_priors(geom.n_fingers)
         cal = self_calibrate(geom, meas.y[used], meas.usable[used],
                              np.nan_to_num(guess.states[used]), background_h, noise, chosen)

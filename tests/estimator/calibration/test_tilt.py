@@ -95,3 +95,17 @@ def test_a_bad_tilt_in_a_fit_file_is_refused(tilt: object) -> None:
                                   "magnet_tilt_deg": tilt}}}
     with pytest.raises(Exception, match=r"fit\.json.*fingers\.index\.magnet_tilt_deg"):
         fit_from_dict(data, "fit.json", list(rig.sensor_ids), ["index"])
+
+
+def test_a_refused_glide_takes_its_tilt_along(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A glide whose fit leaves too much residual is left out, and with it what that fit said
+    of the tilt: the gesture's fit holds the axis (the residual limit lowered here so that this
+    glide is refused)."""
+    monkeypatch.setattr(fit_module, "GLIDE_MAX_RESIDUAL", 0.5)
+    rig = one_finger()
+    gesture = simulate(rig, make_motion("gesture", 50.0, 14.0), TILTED).recording
+    glide = simulate(rig, make_motion("glide", 50.0), TILTED).recording
+    fit = calibrate_fit(rig, gesture, None, glide=glide)
+    assert fit.extra["glide"]["used"] is False and "residual" in fit.extra["glide"]["reason"]
+    assert "magnet_tilt" not in fit.extra
+    assert fit.fingers["index"].magnet_tilt == (0.0, 0.0)
