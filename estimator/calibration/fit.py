@@ -36,8 +36,11 @@ MAX_FRAMES = 250  # gesture frames used by the bundle adjustment
 #: noise (chosen on bench/pipeline.py --glide seeds 10, 11: 1/4 seed 10 at 2.5× improved
 #: 1.72° → 1.15°, seed 11 at 3.4× worsened 2.82° → 7.0°)
 GLIDE_MAX_RESIDUAL = 3.0
-#: a magnet tilt fitted on the glide (one finger) is kept from this size on (degrees)
-MIN_TILT_DEG = 3.0
+#: a magnet tilt fitted on the glide (one finger) is kept from this size on (degrees): the fit
+#: finds smaller ones on magnets that are not tilted (bench/pipeline.py --glide, seeds 0–9:
+#: at 3° 1/4-still 1.60°, 1/4-harder 2.14°, sample-real1 0.96°; at 4° 1.55°, 2.18°, 0.69°; at
+#: 5° 1.46°, 2.80°, 0.69°)
+MIN_TILT_DEG = 4.0
 
 
 FIT_METHODS = ("selfcal", "thesis")

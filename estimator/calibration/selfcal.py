@@ -40,6 +40,12 @@ DIFF_STEP_M = 1e-6
 GLIDE_BONE_M = 0.0015
 GLIDE_MAGNET_M = 0.002
 GLIDE_TILT_RAD = float(np.radians(5.0))
+#: one finger with a glide: the curled poses bring the magnet within 3–4 cm of the sensors,
+#: where their positions (±0.5 mm on the bracket) and the MCP centre (±3 mm by caliper) decide
+#: the field, and the glide pins them. bench/pipeline.py --glide, 30 s tests, seeds 0–9 (chosen
+#: on): 1/4-still 2.74° → 1.55°, 1/4-harder 4.07° → 2.18°, sample-real1 0.82° → 0.69°
+#: (README, Calibration)
+ONE_FINGER_GLIDE = {"sensor_m": 0.0003, "mcp_m": 0.001, "tilt_rad": GLIDE_TILT_RAD}
 #: the prior sd that holds a global at its prior (its Jacobian is not computed)
 HELD = 1e-9
 
@@ -74,12 +80,15 @@ class Priors:
 
 
 def default_priors(n_fingers: int, glide: bool = False) -> Priors:
-    """The defaults, with the sensor positions held at the rig's values for one finger; with a
-    tendon glide, whose curled poses tell the bones apart, the bones and magnet offsets freer."""
+    """The defaults, with the sensor positions held at the rig's values for one finger's
+    gesture; with a tendon glide, whose curled poses tell the bones apart, the bones and
+    magnet offsets freer, and for one finger also its MCP centre, the sensor positions and the
+    magnet's tilt (ONE_FINGER_GLIDE)."""
     priors = Priors() if n_fingers > 1 else replace(Priors(), sensor_m=0.0)
     if glide:
-        priors = replace(priors, bone_m=GLIDE_BONE_M, magnet_m=GLIDE_MAGNET_M,
-                         tilt_rad=GLIDE_TILT_RAD if n_fingers == 1 else 0.0)
+        priors = replace(priors, bone_m=GLIDE_BONE_M, magnet_m=GLIDE_MAGNET_M)
+        if n_fingers == 1:
+            priors = replace(priors, **ONE_FINGER_GLIDE)
     return priors
 
 

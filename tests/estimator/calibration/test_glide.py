@@ -81,7 +81,9 @@ def test_cli_fit_with_the_glide(real1: Sample, tmp_path: Path) -> None:
                "--fit", fit, "-o", poses)
     assert done.returncode == 0, done.stderr
     error = np.abs(read_poses(poses).angles - read_poses(folder / "truth.csv").angles)
-    assert np.nanmean(error[:, :, [0, 1, 3]]) <= real1.limit(own=1.15, shared=1.0)
+    # own 1.24°, shared 0.69° (with the sensors and the MCP centre freed on one finger's
+    # glide, selfcal.ONE_FINGER_GLIDE: own 1.04° → 1.24°, shared 0.82° → 0.69°; README)
+    assert np.nanmean(error[:, :, [0, 1, 3]]) <= real1.limit(own=1.35, shared=0.85)
     bad = run("calibrate", "fit", folder / "gesture.csv", "--rig", folder / "rig.json",
               "--glide", folder / "gesture.csv", "-o", tmp_path / "bad.json")
     assert bad.returncode == 2 and "gesture.csv" in bad.stderr

@@ -2,7 +2,7 @@
 simulator's true magnet axis, whose field is checked against magpylib in test_model and
 test_simulate_harder), estimates better for it, and holds a tilt too small to tell apart.
 
-The dorsal tilt comes out about 2.4° high: the calibration bundle keeps PIP ≥ 0 (the thesis'
+The dorsal tilt comes out about 2.5° high: the calibration bundle keeps PIP ≥ 0 (the thesis'
 bounds), so the gesture's straight PIP is estimated a little bent on average and the tilt
 makes up for it (with PIP free below 0 the same fit finds it within 0.6°, but poses come out
 worse: README, Calibration)."""
@@ -66,12 +66,13 @@ def test_the_glide_finds_a_tilted_magnet() -> None:
     np.testing.assert_allclose(np.degrees(again.fingers["index"].magnet_tilt), found, atol=1e-3)
 
 
-def test_an_untilted_magnet_costs_nothing() -> None:
-    """No tilt on the glove: the fit finds the dorsal bias above, and the poses are as good
-    as with the axis held."""
-    rig, fit, held, test = takes(replace(TILTED, magnet_tilt_deg=0.0))
-    assert fit.extra["magnet_tilt"]["largest_deg"] < 4.0
-    assert error(rig, fit, test) < error(rig, held, test) + 0.2
+def test_an_untilted_magnet_keeps_the_rigs_axis() -> None:
+    """No tilt on the glove: the fit finds about the dorsal bias above, under MIN_TILT_DEG, so
+    it is redone with the axis held."""
+    _, fit, held, _ = takes(replace(TILTED, magnet_tilt_deg=0.0))
+    assert 0.0 < fit.extra["magnet_tilt"]["largest_deg"] < fit_module.MIN_TILT_DEG
+    assert fit.extra["magnet_tilt"]["fitted"] is False
+    assert fit.fingers == held.fingers
 
 
 def test_a_small_tilt_is_held(monkeypatch: pytest.MonkeyPatch) -> None:
