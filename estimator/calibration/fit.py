@@ -12,7 +12,12 @@ from estimator.calibration.gesture import FitCalibration, fingers_of, segment_ge
 from estimator.calibration.glide import glide_frames
 from estimator.calibration.iron import IronCalibration
 from estimator.calibration.live_rig import live_fit
-from estimator.calibration.selfcal import Priors, default_priors, self_calibrate
+from estimator.calibration.selfcal import (
+    Priors,
+    SelfCalibration,
+    default_priors,
+    self_calibrate,
+)
 from estimator.errors import InputError
 from estimator.io.recording import Recording
 from estimator.model import (
@@ -131,8 +136,12 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
         states = np.concatenate([states, held.states])
     groups = None if glide is None else {"gesture": slice(0, used.size),
                                          "glide": slice(used.size, None)}
-    cal = self_calibrate(geom, readings, usable, states, background_h, noise, chosen,
-                         state_mean=means, state_sd=widths, groups=groups)
+
+    def bundle(with_priors: Priors) -> SelfCalibration:
+        return self_calibrate(geom, readings, usable, states, background_h, noise, with_priors,
+                              state_mean=means, state_sd=widths, groups=groups)
+
+    cal = bundle(chosen)
     if chosen.tilt_rad > 0:
         largest = float(np.degrees(np.max(np.abs(cal.correction.tilt_delta))))
         kept = largest >= MIN_TILT_DEG
@@ -140,8 +149,7 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
                                  "min_deg": MIN_TILT_DEG}
         if not kept:  # a tilt this small is what the rig's other errors mimic: hold it
             chosen = replace(chosen, tilt_rad=0.0)
-            cal = self_calibrate(geom, readings, usable, states, background_h, noise, chosen,
-                                 state_mean=means, state_sd=widths, groups=groups)
+            cal = bundle(chosen)
     if glide is not None and cal.residual_ut > GLIDE_MAX_RESIDUAL * noise:
         # the curled poses do not fit the corrected rig (the model misses something there, or
         # the fit found a wrong corner): keep what the gesture alone says, and say so

@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bench.live import Case, live
-from bench.pipeline import PHASE_TARGETS, SCENARIOS, make_takes
+from bench.live import Case, live, simulated
+from bench.pipeline import PHASE_TARGETS
 from estimator.pipeline import estimate_recording
 from estimator.simulate.motions import clinical_phase
 from estimator.solver import EstimateOptions
@@ -18,11 +18,9 @@ from estimator.solver import EstimateOptions
 
 @pytest.fixture(scope="module")
 def case() -> Case:
-    scenario = next(s for s in SCENARIOS if s.name == "4/8-clinical")
-    takes = make_takes(scenario, 3, None, glide=True)
-    assert takes.glide_fit is not None, takes.fit_error
-    return Case("4/8-clinical seed 3", takes.measured_rig, takes.iron, takes.glide_fit,
-                takes.test.recording, takes.test.truth.angles)
+    glove = simulated("4/8-clinical", 3, 30.0)  # the clinical session's own length
+    assert glove.fit is not None and glove.fit.live is not None  # fitted with the glide
+    return glove
 
 
 def test_the_clinical_session_meets_its_targets(case: Case) -> None:
