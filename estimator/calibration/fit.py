@@ -113,14 +113,6 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
                               _world_field(rec, segments.rest, background_h), common, "thesis",
                               scales)
     used = np.unique(np.linspace(0, n - 1, min(n, MAX_FRAMES)).astype(int))
-    too_few = geom.n_fingers > 1 and geom.n_sensors < 2 * geom.n_fingers
-    if glide is not None and too_few:
-        # as many readings as the fingers' unknowns: the curled poses let every frame absorb
-        # the rig's error (bench/pipeline.py --glide 4/4, seeds 0-2: 3.91° → 4.51°)
-        common["glide"] = {"source": glide.source, "used": False,
-                           "reason": f"{geom.n_sensors} sensors for {geom.n_fingers} fingers: "
-                                     "the glide needs at least two sensors per finger"}
-        glide = None
     chosen = priors or default_priors(geom.n_fingers, glide is not None)
     glide_used: Recording | None = None  # the glide, once its poses are kept in the fit
     readings, usable, states = meas.y[used], meas.usable[used], np.nan_to_num(guess.states[used])

@@ -58,7 +58,10 @@ def segment_glide(t: FloatArray, y: FloatArray, usable: NDArray[np.bool_], noise
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             spread[half:t.size - half] = np.nanmax(np.nanstd(windows, axis=-1), axis=(1, 2))
-    still = spread < max(3.0 * noise_ut, 1.0)
+    # a window where no reading is usable (every sensor clipped: a fist close over a single
+    # row of sensors) is not moving as far as anyone can tell, and it is no straight hand
+    blind = np.isnan(spread)
+    still = (spread < max(3.0 * noise_ut, 1.0)) | blind
     runs: list[tuple[int, int]] = []
     f = 0
     while f < t.size:
@@ -80,6 +83,7 @@ def segment_glide(t: FloatArray, y: FloatArray, usable: NDArray[np.bool_], noise
         warnings.simplefilter("ignore", RuntimeWarning)
         means = np.array([np.nanmean(ok[a:b], axis=0) for a, b in runs])  # (H, N, 3)
     far = np.nanmax(np.linalg.norm(np.nan_to_num(means - means[0]), axis=-1), axis=1)  # µT
+    far[np.all(np.isnan(means), axis=(1, 2))] = np.inf  # every reading clipped: bent
     cycles = (len(runs) - 1) // (2 * len(ORDER))
     alternates = all(far[i] < min(far[i - 1], far[i + 1]) for i in range(2, len(runs) - 1, 2))
     if cycles < 1 or len(runs) != 2 * len(ORDER) * cycles + 1 or not alternates:
@@ -115,12 +119,18 @@ def glide_frames(rig: Rig, rec: Recording, geom_all: Geometry, alive: NDArray[np
     for hold in holds:
         if hold.name == "straight":
             continue  # the gesture's rest already shows the open hand
-        n = min(FRAMES_PER_HOLD, hold.end - hold.start)
-        frames = np.unique(np.linspace(hold.start, hold.end - 1, n).astype(int))
+        seen = hold.start + np.flatnonzero(usable[hold.start:hold.end].any(axis=(1, 2)))
+        if seen.size == 0:
+            continue  # every sensor clipped throughout: nothing for the fit
+        n = min(FRAMES_PER_HOLD, seen.size)
+        frames = seen[np.unique(np.linspace(0, seen.size - 1, n).astype(int))]
         mcp, pip = np.radians(POSES_DEG[hold.name])
         picked.append(frames)
         states.append(np.broadcast_to([mcp, pip, 0.0], (frames.size, k, 3)))
         widths.append(np.broadcast_to(sd, (frames.size, k, 3)))
+    if not picked:
+        raise InputError(rec.source, "every sensor is clipped through every bent pose: the "
+                         "glide leaves nothing to fit")
     rows = np.concatenate(picked)
     summary: dict[str, object] = {
         "source": rec.source, "prior_sd_deg": GLIDE_SD_DEG,

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bench.pipeline import SCENARIOS, errors, make_takes
 from estimator.calibration.fit import calibrate_fit
 from estimator.calibration.glide import POSES_DEG, segment_glide
 from estimator.errors import InputError
@@ -18,6 +19,7 @@ from estimator.model import geometry
 from estimator.pipeline import measurements
 from estimator.rig import Rig, default_rig
 from estimator.simulate import SimulationOptions, make_motion, simulate
+from estimator.solver import EstimateOptions
 from tests.estimator.test_cli import run
 from tests.samples import Sample
 
@@ -36,6 +38,25 @@ def test_holds_are_found_and_named_in_the_exercise_order() -> None:
         nominal = np.array(POSES_DEG[hold.name])
         assert np.all(np.abs(true - nominal) <= 20.0), (hold, true)
         assert rec.t[hold.end - 1] - rec.t[hold.start] >= 0.8
+
+
+def test_a_fist_that_clips_every_sensor_is_still_a_hold() -> None:
+    """Four sensors in a row under a 350 µT range: through the second, deeper full fist every
+    sensor clips (no reading left), yet the exercise is found in order, and the fit takes its
+    frames from the other holds."""
+    rig = default_rig()
+    rig = replace(rig, sensors=tuple(replace(s, range_ut=350.0) for s in rig.sensors))
+    opts = SimulationOptions(noise_ut=0.5, seed=3)
+    rec = simulate(rig, make_motion("glide", 50.0), opts).recording
+    meas = measurements(rig, rec, geometry(rig), None)
+    holds = segment_glide(rec.t, meas.y, meas.usable, 0.5, "glide.csv")
+    assert [h.name for h in holds][1::2] == ["hook fist", "full fist", "tabletop"] * 2
+    blind = [h for h in holds if not meas.usable[h.start:h.end].any()]
+    assert [h.name for h in blind] == ["full fist"]
+    gesture = simulate(rig, make_motion("gesture", 50.0, 14.0), opts).recording
+    fit = calibrate_fit(rig, gesture, None, glide=rec)
+    assert fit.extra["glide"]["used"] is True
+    assert [h["pose"] for h in fit.extra["glide"]["holds"]] == [h.name for h in holds]
 
 
 def test_a_gesture_is_not_a_glide() -> None:
@@ -93,13 +114,16 @@ def test_cli_fit_with_the_glide(real1: Sample, tmp_path: Path) -> None:
     assert read_recording(folder / "glide.csv").n_frames > 1000
 
 
-def test_four_fingers_on_four_sensors_leave_the_glide_out() -> None:
-    """As many readings as unknowns: the glide is not used, and fit.json says why."""
-    rig = default_rig()
-    opts = SimulationOptions(noise_ut=0.5, earth_field_ut=48.0, seed=2)
-    gesture = simulate(rig, make_motion("gesture", 50.0, 14.0), opts).recording
-    glide = simulate(rig, make_motion("glide", 50.0), opts).recording
-    fit = calibrate_fit(rig, gesture, None, glide=glide)
-    assert fit.extra["glide"]["used"] is False
-    assert "two sensors per finger" in fit.extra["glide"]["reason"]
-    assert "sd_glide_alone" not in next(iter(fit.extra["identifiability"].values()))
+def test_four_fingers_on_four_sensors_use_the_glide() -> None:
+    """bench/pipeline.py's 4/4-still seed 0, its worst glove with the gesture alone (one
+    finger's flexion read on its neighbours): with the glide its fit reads the test recording
+    at about half the error. Over seeds 0–9 the mean went 4.71° → 4.33° (README)."""
+    scenario = next(s for s in SCENARIOS if s.name == "4/4-still")
+    takes = make_takes(scenario, 0, 30.0, glide=True)
+    assert takes.fit is not None and takes.glide_fit is not None
+    assert takes.glide_fit.extra["glide"]["used"] is True
+    assert "sd_glide_alone" in next(iter(takes.glide_fit.extra["identifiability"].values()))
+    gesture, _ = errors(takes, takes.fit, EstimateOptions(), True)
+    glide, _ = errors(takes, takes.glide_fit, EstimateOptions(), True)
+    assert np.nanmean(glide) < 6.0 and np.nanmean(glide) < np.nanmean(gesture) - 2.0, (
+        np.nanmean(glide), np.nanmean(gesture))
