@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench.pipeline import SCENARIOS, make_takes
+from bench.pipeline import make_takes, scenario
 from estimator.calibration.fit import calibrate_fit
 from estimator.calibration.gesture import FitCalibration
 from estimator.calibration.iron import IronCalibration
@@ -68,8 +68,7 @@ class Run:
 
 
 def simulated(name: str, seed: int, seconds: float) -> Case:
-    scenario = next(s for s in SCENARIOS if s.name == name)
-    takes = make_takes(scenario, seed, seconds, glide=True)
+    takes = make_takes(scenario(name), seed, seconds, glide=True)
     sim = takes.test
     return Case(f"{name} seed {seed}", takes.measured_rig, takes.iron,
                 takes.glide_fit or takes.fit, sim.recording, sim.truth.angles)

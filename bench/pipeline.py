@@ -79,6 +79,11 @@ SCENARIOS = [
 ]
 
 
+def scenario(name: str) -> Scenario:
+    """The scenario of SCENARIOS called `name`."""
+    return next(s for s in SCENARIOS if s.name == name)
+
+
 @dataclass(frozen=True)
 class Takes:
     """One simulated glove: its caliper rig, its calibrations and its test recording."""

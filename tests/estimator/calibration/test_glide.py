@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bench.pipeline import SCENARIOS, errors, make_takes
+from bench.pipeline import errors, make_takes, scenario
 from estimator.calibration.fit import calibrate_fit
 from estimator.calibration.glide import POSES_DEG, segment_glide
 from estimator.errors import InputError
@@ -118,8 +118,7 @@ def test_four_fingers_on_four_sensors_use_the_glide() -> None:
     """bench/pipeline.py's 4/4-still seed 0, its worst glove with the gesture alone (one
     finger's flexion read on its neighbours): with the glide its fit reads the test recording
     at about half the error. Over seeds 0–9 the mean went 4.71° → 4.33° (README)."""
-    scenario = next(s for s in SCENARIOS if s.name == "4/4-still")
-    takes = make_takes(scenario, 0, 30.0, glide=True)
+    takes = make_takes(scenario("4/4-still"), 0, 30.0, glide=True)
     assert takes.fit is not None and takes.glide_fit is not None
     assert takes.glide_fit.extra["glide"]["used"] is True
     assert "sd_glide_alone" in next(iter(takes.glide_fit.extra["identifiability"].values()))
