@@ -174,15 +174,18 @@ def test_a_share_link_stops_working_when_it_expires(server: LiveServer, page: An
     with server.client(server.token()) as c:
         sid = c.post("/api/sessions", json={"patient_id": patient["id"],
                                             "device_id": "sim"}).json()["id"]
-        share = c.post(f"/api/sessions/{sid}/share", json={"expires_in_minutes": 0.15}).json()
+        # Long enough for a slow machine to load the page and connect the 3D view first (CI
+        # once took more than 9 s; browser.py allows the viewer 60 s), short enough to watch
+        # it end.
+        share = c.post(f"/api/sessions/{sid}/share", json={"expires_in_minutes": 1.0}).json()
     errors = Errors(page)
     try:
         page.goto(share["url"])
         sync_api.expect(page.locator("#state")).to_have_text("live", timeout=20_000)
         sync_api.expect(page.frame_locator("iframe.viewer").get_by_text("Connected")
-                        ).to_be_visible()
+                        ).to_be_visible(timeout=50_000)
         sync_api.expect(page.locator("#state")).to_have_text("the share link ended",
-                                                             timeout=30_000)
+                                                             timeout=90_000)
         sync_api.expect(page.locator("iframe.viewer")).to_have_count(0)
         errors.check()
         assert page.goto(share["url"]).status == 401
