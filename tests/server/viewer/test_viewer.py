@@ -90,7 +90,8 @@ def test_two_viewers_each_get_their_own_scene(server: LiveServer,
     with open_viewer(server, world["a"], world["share_a"]) as ws:
         names: set[str] = set()
         moved: list[dict[str, Any]] = []
-        deadline = time.monotonic() + 2
+        # watch for 2 s once the scene has come (a slow machine may take a while to send it)
+        deadline = time.monotonic() + 15
         while time.monotonic() < deadline:
             try:
                 frame = ws.recv(timeout=1)
@@ -98,7 +99,10 @@ def test_two_viewers_each_get_their_own_scene(server: LiveServer,
                 continue
             assert isinstance(frame, bytes)
             for m in decode(frame):
-                names.add(str(m.get("name", "")))
+                name = str(m.get("name", ""))
+                if name == "/hand/index/mcp/pip" and name not in names:
+                    deadline = min(deadline, time.monotonic() + 2)
+                names.add(name)
                 if m["type"] == "SetOrientationMessage" and m["name"] in JOINTS:
                     moved.append(m)  # (creation sets non-identity ones, e.g. the thumb's)
     assert "/hand/index/mcp/pip" in names
