@@ -14,7 +14,7 @@ import pytest
 from tests.server.devices import fake_radio
 from tests.server.flow import calibrated_patient, new_patient, wait_until
 from tests.server.live_server import LiveServer
-from tests.web.browser import Errors, log_in, needs_chromium, shot, sync_api
+from tests.web.browser import Errors, log_in, needs_chromium, open_3d_view, shot, sync_api
 
 pytestmark = needs_chromium
 VIEWER = ("viewer1", "viewer-pw-1")
@@ -175,15 +175,14 @@ def test_a_share_link_stops_working_when_it_expires(server: LiveServer, page: An
         sid = c.post("/api/sessions", json={"patient_id": patient["id"],
                                             "device_id": "sim"}).json()["id"]
         # Long enough for a slow machine to load the page and connect the 3D view first (CI
-        # once took more than 9 s; browser.py allows the viewer 60 s), short enough to watch
+        # once took more than 9 s; open_3d_view allows the viewer 60 s), short enough to watch
         # it end.
         share = c.post(f"/api/sessions/{sid}/share", json={"expires_in_minutes": 1.0}).json()
     errors = Errors(page)
     try:
         page.goto(share["url"])
         sync_api.expect(page.locator("#state")).to_have_text("live", timeout=20_000)
-        sync_api.expect(page.frame_locator("iframe.viewer").get_by_text("Connected")
-                        ).to_be_visible(timeout=50_000)
+        open_3d_view(page)
         sync_api.expect(page.locator("#state")).to_have_text("the share link ended",
                                                              timeout=90_000)
         sync_api.expect(page.locator("iframe.viewer")).to_have_count(0)

@@ -90,6 +90,7 @@ def test_two_viewers_each_get_their_own_scene(server: LiveServer,
     with open_viewer(server, world["a"], world["share_a"]) as ws:
         names: set[str] = set()
         moved: list[dict[str, Any]] = []
+        pip = "/hand/index/mcp/pip"  # a node the scene creates
         # watch for 2 s once the scene has come (a slow machine may take a while to send it)
         deadline = time.monotonic() + 15
         while time.monotonic() < deadline:
@@ -100,12 +101,12 @@ def test_two_viewers_each_get_their_own_scene(server: LiveServer,
             assert isinstance(frame, bytes)
             for m in decode(frame):
                 name = str(m.get("name", ""))
-                if name == "/hand/index/mcp/pip" and name not in names:
+                if name == pip:
                     deadline = min(deadline, time.monotonic() + 2)
                 names.add(name)
                 if m["type"] == "SetOrientationMessage" and m["name"] in JOINTS:
                     moved.append(m)  # (creation sets non-identity ones, e.g. the thumb's)
-    assert "/hand/index/mcp/pip" in names
+    assert pip in names
     assert not moved, moved[:3]  # not live: nothing drives it
 
 
