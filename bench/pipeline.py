@@ -154,6 +154,11 @@ class Choice:
 CHOICES: list[Choice] = [
     Choice("self-calibration + smoother", lambda g: g.fit, EstimateOptions()),
     Choice("  with the tendon glide", lambda g: g.glide_fit, EstimateOptions()),
+    # four fingers on four sensors: the fit's own rig alone, without the median over its
+    # alternatives (estimator.consensus)
+    Choice("  glide, one rig (no median)", lambda g: None if g.glide_fit is None
+           or not g.glide_fit.alternatives else replace(g.glide_fit, alternatives=()),
+           EstimateOptions(), several=True),
     Choice("  glide, 15° Gaussian ab/ad", lambda g: g.glide_fit,  # issue 14's baseline
            EstimateOptions(neighbour_abd_deg=None), several=True),
     Choice("  without refinement on test", lambda g: g.fit, EstimateOptions(), refine=False,

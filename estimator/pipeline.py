@@ -15,6 +15,7 @@ from estimator import _core
 from estimator.calibration import refine as rig_refinement
 from estimator.calibration.gesture import FitCalibration, apply_fit_to_rig, background_readings
 from estimator.calibration.iron import IronCalibration, apply_iron
+from estimator.consensus import consensus
 from estimator.io.recording import Recording
 from estimator.misfit import misfit
 from estimator.model import (
@@ -179,8 +180,29 @@ def estimate_recording(rig: Rig, rec: Recording, options: EstimateOptions,
     fit, on the fitted rig. The uniform background field is handled as `background` says
     (estimator.uniform); the result's `background` and `message` tell which and why. With
     `refine`, where it applies (estimator.calibration.refine), the rig is refined on this
-    recording and the result's `refined` says so."""
+    recording and the result's `refined` says so. A fit with alternative rigs (four fingers
+    on four sensors) is estimated on each, and the poses are their median
+    (estimator.consensus)."""
     options = options.validate()
+    fits = [fit] if fit is None else [fit, *fit.alternatives]
+    share = _share(progress, len(fits))
+    runs = [_estimate_on(rig, rec, options, fingers, sensors, iron,
+                         f if f is None else replace(f, alternatives=()), share, background, refine)
+            for f in fits]
+    result, model, y, mask = runs[0]
+    if len(runs) > 1:
+        result = consensus([r[0] for r in runs], model, y, mask)
+    _judge_fit(result, model, y, mask, options)
+    return result
+
+
+def _estimate_on(rig: Rig, rec: Recording, options: EstimateOptions, fingers: list[str] | None,
+                 sensors: list[str] | None, iron: IronCalibration | None,
+                 fit: FitCalibration | None, progress: Progress | None,
+                 background: BackgroundMode, refine: bool
+                 ) -> tuple[EstimateResult, _core.Model, FloatArray, NDArray[np.bool_]]:
+    """estimate_recording on one rig, before its misfit judgement: the result, and the model,
+    calibrated readings (F, 3N) and usable mask (F, 3N) it is judged on."""
     if fit is not None:
         rig = apply_fit_to_rig(rig, fit)
     geom = geometry(rig, fingers, sensors)
@@ -220,8 +242,7 @@ def estimate_recording(rig: Rig, rec: Recording, options: EstimateOptions,
     result.background = mode
     result.message = reason
     result.refined = refined
-    _judge_fit(result, model, y, mask, options)
-    return result
+    return result, model, y, mask
 
 
 def _judge_fit(result: EstimateResult, model: _core.Model, y: FloatArray,

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -46,6 +47,12 @@ GLIDE_MAX_RESIDUAL = 3.0
 #: at 3° 1/4-still 1.60°, 1/4-harder 2.14°, sample-real1 0.96°; at 4° 1.55°, 2.18°, 0.69°; at
 #: 5° 1.46°, 2.80°, 0.69°)
 MIN_TILT_DEG = 4.0
+
+#: four fingers on four sensors, the second rig of the median (estimator.consensus): the glide's
+#: fit with the MCP centres' prior widened from σ 0.3 mm to this (m). Alone it reads
+#: bench/pipeline.py's 4/4-still seeds 0–9 at 4.54° (the glide's own rig 4.33°), but it goes
+#: astray on other gloves and at other moments; the median of the three rigs reads 3.55°
+ALTERNATIVE_MCP_M = 0.0015
 
 
 FIT_METHODS = ("selfcal", "thesis")
@@ -133,6 +140,11 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
         return self_calibrate(geom, readings, usable, states, background_h, noise, with_priors,
                               state_mean=means, state_sd=widths, groups=groups)
 
+    def gesture_alone() -> SelfCalibration:
+        return self_calibrate(geom, meas.y[used], meas.usable[used],
+                              np.nan_to_num(guess.states[used]), background_h, noise,
+                              priors or default_priors(geom.n_fingers))
+
     cal = bundle(chosen)
     if chosen.tilt_rad > 0:
         largest = float(np.degrees(np.max(np.abs(cal.correction.tilt_delta))))
@@ -149,9 +161,7 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
                            "reason": f"residual {cal.residual_ut:.2f} µT with the glide, more "
                                      f"than {GLIDE_MAX_RESIDUAL:g}× the noise ({noise:.2f} µT)"}
         common.pop("magnet_tilt", None)  # what the glide's fit said of the tilt goes with it
-        chosen = priors or default_priors(geom.n_fingers)
-        cal = self_calibrate(geom, meas.y[used], meas.usable[used],
-                             np.nan_to_num(guess.states[used]), background_h, noise, chosen)
+        cal = gesture_alone()
     elif glide is not None:
         common["glide"] = {**held.summary, "used": True}
         glide_used = glide
@@ -159,16 +169,6 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
         raise InputError(rec.source, f"the gesture does not fit the rig (residual "
                          f"{cal.residual_ut:.2f} µT against noise {noise:.2f} µT): wrong "
                          f"fingers moved, or the PIP joints bent")
-    fixed = cal.correction.apply(geom)
-    sensor_bg = _uniform_backgrounds(every, cal.correction.background_h)
-    anchoring = "rest" if geom.n_fingers > 1 else "uniform"
-    if anchoring == "rest":
-        # several magnets: anchor the open hand, whose model error adds up over the fingers,
-        # with each sensor's own rest reading (bench/pipeline.py 4/8: 6.8° → 4.1°)
-        open_fit = predict_readings(fixed, np.zeros((geom.n_fingers, 3)))
-        sensor_bg.update({sid: rest[i] - open_fit[i] for i, sid in enumerate(geom.sensor_ids)})
-    world = _world_field(rec, segments.rest, cal.correction.background_h)
-    fingers = fingers_of(fixed)
     extra = {**common, "residual_uT": round(cal.residual_ut, 4),
              "identifiability": {k: {"value": round(float(v), 4), "sd": round(float(s), 4),
                                      "prior_sd": None if not np.isfinite(p) else round(float(p), 4),
@@ -176,14 +176,58 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
                                         for group, sds in cal.group_sd.items()}}
                                  for k, (v, s, p) in cal.parameters.items()},
              }
-    positions = {sid: triple(fixed.sensor_positions[i]) for i, sid in enumerate(geom.sensor_ids)
-                 if np.any(cal.correction.sensor_delta[i] != 0)}
-    fit = FitCalibration(cal.correction.gain, cal.correction.background_h, sensor_bg,
-                         fingers, world, extra, sensor_positions=positions,
-                         sensor_background=anchoring)
-    if glide_used is not None:
-        fit = replace(fit, live=live_fit(rig, fit, glide_used, live, iron))
-    return fit
+    anchor = _Anchor(geom, every, rest, rec, segments.rest)
+    fit = anchor.fit(cal, extra)
+    if glide_used is None:
+        return fit
+    fit = replace(fit, live=live_fit(rig, fit, glide_used, live, iron))
+    if not square(geom):
+        return fit
+    # as many readings as angles: rigs that the recordings cannot tell apart each have wrong
+    # branches of their own, and the estimate takes the median of their poses (ALTERNATIVES)
+    others = {f"the tendon glide, MCP centres ±{1e3 * ALTERNATIVE_MCP_M:g} mm":
+              bundle(replace(chosen, mcp_m=max(chosen.mcp_m, ALTERNATIVE_MCP_M))),
+              "the gesture alone": gesture_alone()}
+    return replace(fit, alternatives=tuple(
+        replace(anchor.fit(c, {"alternative_source": why, "residual_uT": round(c.residual_ut, 4)}),
+                background_h_ut=fit.background_h_ut, earth_field_world_ut=fit.earth_field_world_ut)
+        for why, c in others.items() if c.residual_ut <= 5.0 * noise + 1.0))
+
+
+def square(geom: Geometry) -> bool:
+    """Several fingers and no more readings per frame than angles (three of each per sensor
+    and per finger): four fingers on four sensors."""
+    return geom.n_fingers > 1 and geom.n_sensors <= geom.n_fingers
+
+
+@dataclass(frozen=True)
+class _Anchor:
+    """What turns a self-calibration of the gesture's rig into a fit calibration."""
+
+    geom: Geometry
+    every: Geometry  # all of the rig's sensors, dead ones too
+    rest: FloatArray  # (N, 3) µT: each live sensor's mean reading while the hand rests
+    rec: Recording
+    rest_span: tuple[int, int]
+
+    def fit(self, cal: SelfCalibration, extra: dict[str, Any]) -> FitCalibration:
+        geom = self.geom
+        fixed = cal.correction.apply(geom)
+        sensor_bg = _uniform_backgrounds(self.every, cal.correction.background_h)
+        anchoring = "rest" if geom.n_fingers > 1 else "uniform"
+        if anchoring == "rest":
+            # several magnets: anchor the open hand, whose model error adds up over the
+            # fingers, with each sensor's own rest reading (bench/pipeline.py 4/8: 6.8° → 4.1°)
+            open_fit = predict_readings(fixed, np.zeros((geom.n_fingers, 3)))
+            sensor_bg.update({sid: self.rest[i] - open_fit[i]
+                              for i, sid in enumerate(geom.sensor_ids)})
+        world = _world_field(self.rec, self.rest_span, cal.correction.background_h)
+        positions = {sid: triple(fixed.sensor_positions[i])
+                     for i, sid in enumerate(geom.sensor_ids)
+                     if np.any(cal.correction.sensor_delta[i] != 0)}
+        return FitCalibration(cal.correction.gain, cal.correction.background_h, sensor_bg,
+                              fingers_of(fixed), world, extra, sensor_positions=positions,
+                              sensor_background=anchoring)
 
 
 def _uniform_backgrounds(geom: Geometry, background_h: FloatArray) -> dict[str, FloatArray]:

@@ -23,7 +23,10 @@ fit.json keys (version 1):
 - "segments": {"rest": [t0, t1], "bends": [[t0, t1], ...]};
 - "live" (optional; a self-calibration from a gesture and a tendon glide, several fingers):
   {"source", "gain", "sensors", "fingers"} — the rig refined on the glide, which the live
-  estimator runs on (estimator.calibration.live_rig); its keys mean what the fit's own do.
+  estimator runs on (estimator.calibration.live_rig); its keys mean what the fit's own do;
+- "alternatives" (optional; four fingers on four sensors with a tendon glide): a list of
+  {"source", "gain", "sensors", "fingers"}, other rigs that fit the recordings, whose estimates
+  the offline estimate takes the median of with the fit's own (estimator.consensus).
 """
 
 from __future__ import annotations
@@ -122,6 +125,8 @@ class FitCalibration:
     sensor_positions: dict[str, tuple[float, float, float]] = field(default_factory=dict)  # m
     sensor_background: str = "uniform"  # or "rest": anchored at each sensor's rest reading
     live: FitCalibration | None = None  # the rig refined on the tendon glide, for live use
+    #: other rigs the recordings could not tell apart, for the offline median
+    alternatives: tuple[FitCalibration, ...] = ()
 
     def for_live(self) -> FitCalibration:
         """What the live estimator runs on: the glide-refined fit where there is one
@@ -146,10 +151,15 @@ class FitCalibration:
         if self.earth_field_world_ut is not None:
             out["earth_field_world_uT"] = [round(float(v), 4) for v in self.earth_field_world_ut]
         if self.live is not None:
-            full = self.live.to_dict()
-            out["live"] = {"source": self.live.extra.get("live_source", ""),
-                           **{key: full[key] for key in LIVE_KEYS}}
+            out["live"] = self.live._nested("live_source")
+        if self.alternatives:
+            out["alternatives"] = [a._nested("alternative_source") for a in self.alternatives]
         return out
+
+    def _nested(self, about: str) -> dict[str, Any]:
+        """This fit as a "live" or "alternatives" entry: its source and the keys it changes."""
+        full = replace(self, live=None, alternatives=()).to_dict()
+        return {"source": self.extra.get(about, ""), **{key: full[key] for key in LIVE_KEYS}}
 
 
 def _finger_entry(f: Finger) -> dict[str, list[float]]:
@@ -245,17 +255,24 @@ def fit_from_dict(data: dict[str, Any], source: str, sensor_ids: list[str],
     kept = {k: data[k] for k in ("noise_uT", "residual_uT") if isinstance(data.get(k), int | float)}
     fit = FitCalibration(float(gain), background, backgrounds, dims, world, kept, method, scales,
                          positions, anchoring)
-    if "live" not in data:
-        return fit
-    live = data["live"]
-    if not isinstance(live, dict) or any(key not in live for key in LIVE_KEYS):
-        raise InputError(source, f"key 'live' must be an object with keys {', '.join(LIVE_KEYS)}")
-    # the live rig differs from the fit only in these keys: read as a fit of its own
-    inner = {**{k: v for k, v in data.items() if k != "live"},
-             **{key: live[key] for key in LIVE_KEYS}}
-    parsed = fit_from_dict(inner, f"{source}, key 'live'", sensor_ids, fingers)
-    about = live.get("source", "")
-    return replace(fit, live=replace(parsed, extra={**parsed.extra, "live_source": str(about)}))
+
+    def nested(entry: object, key: str, about: str) -> FitCalibration:
+        # a nested rig differs from the fit only in these keys: read as a fit of its own
+        if not isinstance(entry, dict) or any(k not in entry for k in LIVE_KEYS):
+            raise InputError(source, f"key '{key}' must be an object with keys "
+                             f"{', '.join(LIVE_KEYS)}")
+        inner = {**{k: v for k, v in data.items() if k not in ("live", "alternatives")},
+                 **{k: entry[k] for k in LIVE_KEYS}}
+        parsed = fit_from_dict(inner, f"{source}, key '{key}'", sensor_ids, fingers)
+        return replace(parsed, extra={**parsed.extra, about: str(entry.get("source", ""))})
+
+    if "live" in data:
+        fit = replace(fit, live=nested(data["live"], "live", "live_source"))
+    others = data.get("alternatives", [])
+    if not isinstance(others, list):
+        raise InputError(source, "key 'alternatives' must be a list of objects")
+    return replace(fit, alternatives=tuple(nested(entry, f"alternatives[{i}]", "alternative_source")
+                                           for i, entry in enumerate(others)))
 
 
 def fingers_of(geom: Geometry) -> dict[str, Finger]:

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bench.pipeline import errors, make_takes, scenario
+from bench.pipeline import Takes, errors
 from estimator.calibration.fit import calibrate_fit
 from estimator.calibration.glide import POSES_DEG, segment_glide
 from estimator.errors import InputError
@@ -78,6 +78,7 @@ def test_fit_with_the_glide_reports_its_holds_and_priors(example_rig: Rig) -> No
     assert [h["pose"] for h in held["holds"]][1::2] == ["hook fist", "full fist", "tabletop"] * 2
     assert held["prior_sd_deg"] == 20.0 and held["used"] is True
     assert fit.extra["residual_uT"] < 1.5
+    assert fit.alternatives == ()  # readings to spare: one rig (estimator.consensus)
     # what each recording identified: neither alone pins the middle bone down (its sd stays
     # near the 1.5 mm prior), the two together do; both know at least as much as either
     middle = fit.extra["identifiability"]["index_middle_mm"]
@@ -114,15 +115,15 @@ def test_cli_fit_with_the_glide(real1: Sample, tmp_path: Path) -> None:
     assert read_recording(folder / "glide.csv").n_frames > 1000
 
 
-def test_four_fingers_on_four_sensors_use_the_glide() -> None:
-    """bench/pipeline.py's 4/4-still seed 0, its worst glove with the gesture alone (one
-    finger's flexion read on its neighbours): with the glide its fit reads the test recording
-    at about half the error. Over seeds 0–9 the mean went 4.71° → 4.33° (README)."""
-    takes = make_takes(scenario("4/4-still"), 0, 30.0, glide=True)
+def test_four_fingers_on_four_sensors_use_the_glide(four_on_four: Takes) -> None:
+    """4/4-still seed 0, the worst glove with the gesture alone: with the glide its fit reads
+    the test recording at about half the error, on the fit's own rig (without the median of
+    estimator.consensus). Over seeds 0–9 the mean went 4.71° → 4.33° (README)."""
+    takes = four_on_four
     assert takes.fit is not None and takes.glide_fit is not None
     assert takes.glide_fit.extra["glide"]["used"] is True
     assert "sd_glide_alone" in next(iter(takes.glide_fit.extra["identifiability"].values()))
     gesture, _ = errors(takes, takes.fit, EstimateOptions(), True)
-    glide, _ = errors(takes, takes.glide_fit, EstimateOptions(), True)
+    glide, _ = errors(takes, replace(takes.glide_fit, alternatives=()), EstimateOptions(), True)
     assert np.nanmean(glide) < 6.0 and np.nanmean(glide) < np.nanmean(gesture) - 2.0, (
         np.nanmean(glide), np.nanmean(gesture))
