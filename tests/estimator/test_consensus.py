@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from bench.pipeline import Takes, errors
+from bench.rows import ROWS, one_row
 from estimator.calibration.gesture import load_fit, save_fit
 from estimator.consensus import median_states
 from estimator.errors import InputError
@@ -93,3 +94,17 @@ def test_the_alternatives_survive_the_fit_file(four_on_four: Takes, tmp_path: Pa
         path.write_text(json.dumps({**data, "alternatives": bad}))
         with pytest.raises(InputError, match=says):
             load_fit(path, list(rig.sensor_ids), list(rig.magnets_on))
+
+
+def test_sample_real4x8_on_one_row_of_sensors(shared_data: Path) -> None:
+    """An independently made 4/4 glove (bench/rows.py): the median changes little there,
+    since in its fist the three rigs go astray together; it must not cost more than it gains
+    (front row 4.54° → 4.64°, back row 5.46° → 5.21°)."""
+    folder = shared_data / "sample-real4x8"
+    median, alone = [], []
+    for sensors in ROWS.values():
+        row = one_row(folder, sensors)
+        assert len(row.fit.alternatives) == 2
+        median.append(row.error(row.fit))
+        alone.append(row.error(replace(row.fit, alternatives=())))
+    assert max(median) < 5.6 and np.mean(median) <= np.mean(alone) + 0.1, (median, alone)

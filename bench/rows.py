@@ -1,0 +1,96 @@
+"""Four fingers on four sensors on an independently made glove: sample-real4x8 read on one row.
+
+    .venv/bin/python bench/rows.py [--folder ../shared/data/sample-real4x8]
+
+sample-real4x8's bracket holds two rows of four sensors (s0–s3 at x = 0, s4–s7 at x = −25 mm).
+Its rig with one row only, and its figure-eight, gesture, tendon glide and test as they are
+(the other row's columns ignored), is a 4/4 glove that the project's simulator did not make.
+For each row: the test's mean absolute error (°, MCP, PIP, ab/adduction) on each rig of the
+fit (the glide's, its alternatives: estimator.calibration.fit) alone, and on their median
+(estimator.consensus, what `estimate` does), beside the gesture's fit alone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from estimator.calibration.fit import calibrate_fit
+from estimator.calibration.gesture import FitCalibration
+from estimator.calibration.iron import IronCalibration
+from estimator.calibration.iron_fit import iron_from_figure8
+from estimator.io import read_poses, read_recording
+from estimator.io.recording import Recording
+from estimator.pipeline import estimate_recording
+from estimator.rig import Rig, load_rig
+from estimator.solver import EstimateOptions
+
+FloatArray = NDArray[np.float64]
+SAMPLE = Path(__file__).resolve().parents[2] / "shared" / "data" / "sample-real4x8"
+ROWS = {"front (s0–s3)": ["s0", "s1", "s2", "s3"], "back (s4–s7)": ["s4", "s5", "s6", "s7"]}
+
+
+@dataclass(frozen=True)
+class Row:
+    """The sample on one row of sensors, calibrated: with and without the glide."""
+
+    rig: Rig
+    iron: IronCalibration
+    fit: FitCalibration  # gesture and glide, with its alternatives
+    gesture_fit: FitCalibration
+    test: Recording
+    truth: FloatArray  # (F, K, 4) degrees
+
+    def error(self, fit: FitCalibration) -> float:
+        """Mean absolute error (°) over MCP, PIP, ab/adduction of the test estimated on fit."""
+        result = estimate_recording(self.rig, self.test, EstimateOptions(), iron=self.iron,
+                                    fit=fit)
+        return float(np.nanmean(np.abs(result.poses().angles - self.truth)[:, :, [0, 1, 3]]))
+
+
+def one_row(folder: Path, sensors: list[str]) -> Row:
+    """The sample's rig with only `sensors`, its recordings read on them, and its fits."""
+    full = json.loads((folder / "rig.json").read_text(encoding="utf-8"))
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "rig.json"
+        path.write_text(json.dumps({**full, "sensors": [s for s in full["sensors"]
+                                                        if s["id"] in sensors]}))
+        rig = load_rig(path)
+    iron, _ = iron_from_figure8(read_recording(folder / "figure8.csv", rig), rig)
+    gesture = read_recording(folder / "gesture.csv", rig)
+    fit = calibrate_fit(rig, gesture, iron, glide=read_recording(folder / "glide.csv", rig))
+    return Row(rig, iron, fit, calibrate_fit(rig, gesture, iron),
+               read_recording(folder / "test.csv", rig), read_poses(folder / "truth.csv").angles)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--folder", type=Path, default=SAMPLE)
+    args = parser.parse_args()
+    if not (args.folder / "glide.csv").is_file():
+        print(f"bench/rows.py: no sample-real4x8 with a glide.csv at {args.folder}; nothing to do")
+        return
+    for name, sensors in ROWS.items():
+        start = time.perf_counter()
+        row = one_row(args.folder, sensors)
+        rigs = [("the glide's rig", replace(row.fit, alternatives=()))] + [
+            (str(a.extra["alternative_source"]), a) for a in row.fit.alternatives]
+        print(f"{name}: gesture alone {row.error(row.gesture_fit):.2f}°")
+        for label, fit in rigs:
+            print(f"    {label:40s} {row.error(fit):5.2f}°")
+        print(f"    {'median of the ' + str(len(rigs)) + ' (estimate)':40s} "
+              f"{row.error(row.fit):5.2f}°   ({time.perf_counter() - start:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
