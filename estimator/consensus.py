@@ -57,4 +57,4 @@ def consensus(results: Sequence[EstimateResult], model: _core.Model, y: FloatArr
         residual[solved] = np.sqrt(squared.sum(axis=1) / np.maximum(mask[solved].sum(axis=1), 1))
     reseeded = np.any(np.stack([r.reseeded for r in results]), axis=0)
     return replace(first, states=states, status=status, residual_ut=residual, reseeded=reseeded,
-                   misfit=None, misfit_culprit="")
+                   misfit=None, misfit_culprit="", rigs=len(results))

@@ -33,7 +33,8 @@ class EstimateResult:
     how the uniform background field was handled, and message: why (estimator.uniform);
     refined: what the rig refinement on this recording did, empty when it did not run;
     misfit (F,): frames whose residual says the model does not fit them (estimator.misfit),
-    and misfit_culprit: 'offsets' or 'model' when they are many enough to warn, else ''."""
+    and misfit_culprit: 'offsets' or 'model' when they are many enough to warn, else '';
+    rigs: how many rigs' estimates the states are the median of (estimator.consensus)."""
 
     t: FloatArray
     fingers: list[str]
@@ -46,6 +47,7 @@ class EstimateResult:
     refined: str = ""
     misfit: NDArray[np.bool_] | None = None
     misfit_culprit: str = ""
+    rigs: int = 1
 
     @property
     def n_frames(self) -> int:

@@ -14,11 +14,14 @@ import pytest
 from bench.pipeline import Takes, errors
 from bench.rows import ROWS, one_row
 from estimator.calibration.gesture import load_fit, save_fit
+from estimator.calibration.iron import save_iron
 from estimator.consensus import median_states
 from estimator.errors import InputError
+from estimator.io import read_poses, write_recording
 from estimator.pipeline import estimate_recording
 from estimator.solver import EstimateOptions
 from estimator.solver.result import FrameStatus
+from tests.estimator.test_cli import run
 from tests.helpers import Glove
 
 
@@ -64,7 +67,7 @@ def test_the_median_reads_four_sensors_better_than_each_rig(four_on_four: Takes)
     sim = four_on_four.test
     result = estimate_recording(four_on_four.measured_rig, sim.recording, EstimateOptions(),
                                 iron=four_on_four.iron, fit=fit)
-    assert np.all(result.status != FrameStatus.FAILED)
+    assert np.all(result.status != FrameStatus.FAILED) and result.rigs == 3
     # the residual is the median poses' under the fit's own rig: near the 0.5 µT noise
     assert 0.4 < float(np.median(result.residual_ut)) < 1.5, np.median(result.residual_ut)
 
@@ -108,3 +111,20 @@ def test_sample_real4x8_on_one_row_of_sensors(shared_data: Path) -> None:
         median.append(row.error(row.fit))
         alone.append(row.error(replace(row.fit, alternatives=())))
     assert max(median) < 5.6 and np.mean(median) <= np.mean(alone) + 0.1, (median, alone)
+
+
+def test_estimate_on_the_command_line_says_it_took_the_median(four_on_four: Takes,
+                                                              tmp_path: Path) -> None:
+    fit = four_on_four.glide_fit
+    assert fit is not None
+    rig, iron = tmp_path / "rig.json", tmp_path / "iron.json"
+    rig.write_text(json.dumps(four_on_four.measured_rig.to_dict()))
+    save_iron(iron, four_on_four.iron)
+    save_fit(tmp_path / "fit.json", fit)
+    write_recording(tmp_path / "test.csv", four_on_four.test.recording)
+    done = run("estimate", tmp_path / "test.csv", "--rig", rig, "--iron", iron,
+               "--fit", tmp_path / "fit.json", "-o", tmp_path / "poses.csv")
+    assert done.returncode == 0, done.stderr
+    assert "the median of 3 rigs' estimates" in done.stderr
+    error = np.abs(read_poses(tmp_path / "poses.csv").angles - four_on_four.test.truth.angles)
+    assert np.nanmean(error[:, :, [0, 1, 3]]) < 4.5  # 4.02° (4.11° before the file's rounding)
