@@ -96,9 +96,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"background field: {result.background} ({result.message})", file=sys.stderr)
         if result.refined:
             print(result.refined, file=sys.stderr)
-        if result.rigs > 1:
-            print(f"poses: the median of {result.rigs} rigs' estimates (the fit and its "
-                  "alternatives: four fingers on four sensors)", file=sys.stderr)
+        if result.rigs_note:
+            print(result.rigs_note, file=sys.stderr)
     if result.misfit_culprit:  # a wrong answer at exit 0 is worse than none: say so
         share = 100.0 * float(np.mean(result.misfit)) if result.misfit is not None else 0.0
         residual = float(np.nanmean(result.residual_ut))

@@ -57,6 +57,12 @@ class EstimateResult:
     def estimated_fraction(self) -> float:
         return float(np.mean(self.status != FrameStatus.FAILED)) if self.n_frames else 0.0
 
+    @property
+    def rigs_note(self) -> str:
+        """What the summaries say of a median over several rigs; '' for one rig."""
+        return "" if self.rigs == 1 else (f"poses: the median of {self.rigs} rigs' estimates "
+                                          "(the fit and its alternatives)")
+
     def poses(self) -> Poses:
         """Angles in degrees, in the pose file's order (θ_DIP = 2/3 θ_PIP)."""
         return Poses(self.t, list(self.fingers), np.degrees(full_angles(self.states)))

@@ -88,7 +88,8 @@ def run_estimate(db: Database, estimate_id: str, cancelled: threading.Event | No
         assert row is not None
         row.fingers = list(result.fingers)
         row.state, row.progress = "done", 1.0
-        row.message = "; ".join(m for m in (result.message, result.refined) if m)
+        row.message = "; ".join(m for m in (result.message, result.refined, result.rigs_note)
+                                if m)
         row.finished_at = datetime.now(UTC)
         estimated = float(np.mean(result.status != 2)) if n else 0.0
         row.message += f"; {100 * estimated:.0f} % of frames estimated"
