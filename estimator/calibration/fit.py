@@ -184,7 +184,7 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
     if not square(geom):
         return fit
     # as many readings as angles: rigs that the recordings cannot tell apart each have wrong
-    # branches of their own, and the estimate takes the median of their poses (ALTERNATIVES)
+    # branches of their own, and the estimate takes the median of their poses (estimator.consensus)
     others = {f"the tendon glide, MCP centres ±{1e3 * ALTERNATIVE_MCP_M:g} mm":
               bundle(replace(chosen, mcp_m=max(chosen.mcp_m, ALTERNATIVE_MCP_M))),
               "the gesture alone": gesture_alone()}
