@@ -7,15 +7,13 @@ Its rig with one row only, and its figure-eight, gesture, tendon glide and test 
 (the other row's columns ignored), is a 4/4 glove that the project's simulator did not make.
 For each row: the test's mean absolute error (°, MCP, PIP, ab/adduction) on each rig of the
 fit (the glide's, its alternatives: estimator.calibration.fit) alone, and on their median
-(estimator.consensus, what `estimate` does), beside the gesture's fit alone.
+(estimator.consensus, what `estimate` does); one of the alternatives is the gesture's fit alone.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-import tempfile
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -42,12 +40,11 @@ ROWS = {"front (s0–s3)": ["s0", "s1", "s2", "s3"], "back (s4–s7)": ["s4", "s
 
 @dataclass(frozen=True)
 class Row:
-    """The sample on one row of sensors, calibrated: with and without the glide."""
+    """The sample on one row of sensors, calibrated with the gesture and the glide."""
 
     rig: Rig
     iron: IronCalibration
-    fit: FitCalibration  # gesture and glide, with its alternatives
-    gesture_fit: FitCalibration
+    fit: FitCalibration  # gesture and glide, with its alternatives (one: the gesture alone)
     test: Recording
     truth: FloatArray  # (F, K, 4) degrees
 
@@ -59,18 +56,13 @@ class Row:
 
 
 def one_row(folder: Path, sensors: list[str]) -> Row:
-    """The sample's rig with only `sensors`, its recordings read on them, and its fits."""
-    full = json.loads((folder / "rig.json").read_text(encoding="utf-8"))
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "rig.json"
-        path.write_text(json.dumps({**full, "sensors": [s for s in full["sensors"]
-                                                        if s["id"] in sensors]}))
-        rig = load_rig(path)
+    """The sample's rig with only `sensors`, its recordings read on them, and its fit."""
+    rig = load_rig(folder / "rig.json").with_sensors(sensors)
     iron, _ = iron_from_figure8(read_recording(folder / "figure8.csv", rig), rig)
-    gesture = read_recording(folder / "gesture.csv", rig)
-    fit = calibrate_fit(rig, gesture, iron, glide=read_recording(folder / "glide.csv", rig))
-    return Row(rig, iron, fit, calibrate_fit(rig, gesture, iron),
-               read_recording(folder / "test.csv", rig), read_poses(folder / "truth.csv").angles)
+    fit = calibrate_fit(rig, read_recording(folder / "gesture.csv", rig), iron,
+                        glide=read_recording(folder / "glide.csv", rig))
+    return Row(rig, iron, fit, read_recording(folder / "test.csv", rig),
+               read_poses(folder / "truth.csv").angles)
 
 
 def main() -> None:
@@ -85,7 +77,7 @@ def main() -> None:
         row = one_row(args.folder, sensors)
         rigs = [("the glide's rig", replace(row.fit, alternatives=()))] + [
             (str(a.extra["alternative_source"]), a) for a in row.fit.alternatives]
-        print(f"{name}: gesture alone {row.error(row.gesture_fit):.2f}°")
+        print(f"{name}:")
         for label, fit in rigs:
             print(f"    {label:40s} {row.error(fit):5.2f}°")
         print(f"    {'median of the ' + str(len(rigs)) + ' (estimate)':40s} "

@@ -165,7 +165,7 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
     elif glide is not None:
         common["glide"] = {**held.summary, "used": True}
         glide_used = glide
-    if cal.residual_ut > 5.0 * noise + 1.0:
+    if not _fits_gesture(cal, noise):
         raise InputError(rec.source, f"the gesture does not fit the rig (residual "
                          f"{cal.residual_ut:.2f} µT against noise {noise:.2f} µT): wrong "
                          f"fingers moved, or the PIP joints bent")
@@ -191,7 +191,12 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
     return replace(fit, alternatives=tuple(
         replace(anchor.fit(c, {"alternative_source": why, "residual_uT": round(c.residual_ut, 4)}),
                 background_h_ut=fit.background_h_ut, earth_field_world_ut=fit.earth_field_world_ut)
-        for why, c in others.items() if c.residual_ut <= 5.0 * noise + 1.0))
+        for why, c in others.items() if _fits_gesture(c, noise)))
+
+
+def _fits_gesture(cal: SelfCalibration, noise: float) -> bool:
+    """Whether a self-calibration's residual (µT) is one a good gesture leaves at this noise."""
+    return cal.residual_ut <= 5.0 * noise + 1.0
 
 
 def square(geom: Geometry) -> bool:
