@@ -184,7 +184,23 @@ def phase_means(gloves: list[Takes], errs: list[FloatArray]) -> str:
         target = PHASE_TARGETS.get(name)
         mark = "" if target is None else f" (≤{target:g}° {'ok' if mean <= target else 'MISSED'})"
         parts.append(f"{name} {mean:.2f}{mark}")
-    return "; ".join(parts)
+    return "; ".join(parts) + "\n" + f"{'':50}{deep_extension(gloves, errs)}"
+
+
+#: an MCP extended further than this (degrees, negative) is deep hyperextension
+DEEP_EXTENSION_DEG = -20.0
+
+
+def deep_extension(gloves: list[Takes], errs: list[FloatArray]) -> str:
+    """Each finger's mean MCP error over the frames its true MCP is extended past
+    DEEP_EXTENSION_DEG: the phase mean can meet its target while one finger's hyperextension
+    is read at half its depth (the README's middle and ring)."""
+    truth = np.concatenate([g.test.truth.angles for g in gloves])  # (F, K, 4)
+    e = np.concatenate(errs)  # (F, K, 3)
+    names = gloves[0].test.truth.fingers
+    parts = [f"{name} {np.nanmean(e[truth[:, k, 0] < DEEP_EXTENSION_DEG, k, 0]):.1f}"
+             for k, name in enumerate(names) if np.any(truth[:, k, 0] < DEEP_EXTENSION_DEG)]
+    return f"MCP error past {DEEP_EXTENSION_DEG:g}°: " + ", ".join(parts)
 
 
 def main() -> None:
