@@ -184,7 +184,7 @@ def phase_means(gloves: list[Takes], errs: list[FloatArray]) -> str:
         target = PHASE_TARGETS.get(name)
         mark = "" if target is None else f" (≤{target:g}° {'ok' if mean <= target else 'MISSED'})"
         parts.append(f"{name} {mean:.2f}{mark}")
-    return "; ".join(parts) + "\n" + f"{'':50}{deep_extension(gloves, errs)}"
+    return "; ".join(parts)
 
 
 #: an MCP extended further than this (degrees, negative) is deep hyperextension
@@ -195,11 +195,10 @@ def deep_extension(gloves: list[Takes], errs: list[FloatArray]) -> str:
     """Each finger's mean MCP error over the frames its true MCP is extended past
     DEEP_EXTENSION_DEG: the phase mean can meet its target while one finger's hyperextension
     is read at half its depth (the README's middle and ring)."""
-    truth = np.concatenate([g.test.truth.angles for g in gloves])  # (F, K, 4)
-    e = np.concatenate(errs)  # (F, K, 3)
-    names = gloves[0].test.truth.fingers
-    parts = [f"{name} {np.nanmean(e[truth[:, k, 0] < DEEP_EXTENSION_DEG, k, 0]):.1f}"
-             for k, name in enumerate(names) if np.any(truth[:, k, 0] < DEEP_EXTENSION_DEG)]
+    deep = np.concatenate([g.test.truth.angles[:, :, 0] for g in gloves]) < DEEP_EXTENSION_DEG
+    mcp_error = np.concatenate(errs)[:, :, 0]  # (F, K)
+    parts = [f"{name} {np.nanmean(mcp_error[deep[:, k], k]):.1f}"
+             for k, name in enumerate(gloves[0].test.truth.fingers) if deep[:, k].any()]
     return f"MCP error past {DEEP_EXTENSION_DEG:g}°: " + ", ".join(parts)
 
 
@@ -241,7 +240,9 @@ def main() -> None:
                   f"{per[2]:>11} {100 * frames:6.1f}%  ≤{scenario.target_deg:g}° {verdict}")
             if scenario.motion == "clinical":
                 picked = [g for g in gloves if choice.pick(g) is not None]
-                print(f"{'':18} {'':30} {phase_means(picked, [x for x, _ in runs])}")
+                picked_errs = [x for x, _ in runs]
+                print(f"{'':18} {'':30} {phase_means(picked, picked_errs)}")
+                print(f"{'':18} {'':30} {deep_extension(picked, picked_errs)}")
         print(f"{'':18} (background field: {', '.join(sorted(modes))}; "
               f"{time.perf_counter() - start:.0f} s for {len(gloves)} gloves)")
 
