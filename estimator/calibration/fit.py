@@ -94,10 +94,11 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
     # the gesture does not go past straight: its first guess keeps the thesis' bounds (with the
     # wide ones, 4/8-harder seed 0's middle finger read 39° instead of about 90°), and the
     # one-finger 15° ab/ad Gaussian for every finger: on the caliper rig the neighbours' tight
-    # core pushes the misfit into the flexions (sample-real4x8 offline 2.10° → 3.21°)
+    # core pushes the misfit into the flexions (sample-real4x8 offline 2.10° → 3.21°); the
+    # repair searches only the worst-fitting frames (at the strongest too: 4/4 bench 3.55° → 3.83°)
     guess = estimate_sequence(compiled_model(thesis_bounded(geom)), list(geom.fingers), rec.t,
                               np.ascontiguousarray(y), np.ascontiguousarray(mask),
-                              EstimateOptions(neighbour_abd_deg=None,
+                              EstimateOptions(neighbour_abd_deg=None, repair_strongest=False,
                                               abandon_iter=CALIBRATION_ABANDON_ITER))
     peak = np.degrees(np.nanmax(guess.states[:, :, 0], axis=0))
     weak = [f for f, p in zip(geom.fingers, peak, strict=True) if not p >= MIN_FLEXION_DEG]

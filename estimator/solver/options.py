@@ -70,6 +70,10 @@ class EstimateOptions:
         CALIBRATION_ABANDON_ITER.
     repair (smoother only): re-track stretches whose windowed χ² shows a wrong branch
     (estimator.solver.repair).
+    repair_strongest: the repair also searches a stretch at its strongest-field frame (see
+    estimator.solver.repair.anchor_frames). On for estimates (sample-real4x8 read on one row of
+    four sensors: 4.64° → 3.47° front, 5.21° → 4.21° back); off for the fit's first guess of
+    the gesture, where it cost the 4/4 bench 3.55° → 3.83°.
     max_sigma_deg, max_rate_sigma_dps: caps on the filter's standard deviations (see
     Tracker.condition_state).
     abd_prior_deg (filter and smoother): σ of a Gaussian prior on one finger's ab/adduction
@@ -98,6 +102,7 @@ class EstimateOptions:
     reseed_floor_ut: float = 1.0
     reseed_cooldown_s: float | None = None
     repair: bool = True
+    repair_strongest: bool = True
     abandon_iter: int = 10
     abd_prior_deg: float | None = 15.0
     neighbour_abd_deg: tuple[float, float] | None = (4.0, 8.0)

@@ -35,7 +35,8 @@ class RepairSettings:
     """window_s: length of the χ² window (s); z: its excess over the degrees of freedom, in
     standard deviations, that flags a segment; pad_s: time re-tracked either side of a flagged
     stretch (s); candidates: branches tried per segment; min_gain: data χ² a candidate must
-    save per frame of the segment to be taken; rounds: repair passes."""
+    save per frame of the segment to be taken; rounds: repair passes; strongest: also search
+    each segment at its strongest-field frame, not only at its worst-fitting one."""
 
     window_s: float = 0.5
     z: float = 4.0
@@ -43,6 +44,7 @@ class RepairSettings:
     candidates: int = 3
     min_gain: float = 0.5
     rounds: int = 2
+    strongest: bool = True
 
 
 def flagged_segments(chi2: FloatArray, dof: FloatArray, window: int, z: float) -> list[tuple[int, int]]:
@@ -240,6 +242,44 @@ def scoring(model: _core.Model, tracker: _core.Tracker, dt: float,
     return init_cov, costs
 
 
+def anchor_frames(chi2: FloatArray, signal: FloatArray, a: int, b: int, window: int,
+                  strongest: bool = True) -> list[int]:
+    """Where a flagged segment [a, b) is searched for other branches: its worst-fitting frame
+    and, with `strongest` and more than `window` frames from it, its strongest-field frame.
+
+    The worst fit of a fist comes early, on the way in, where the branch near the truth does not
+    yet pass the screens; in the deep fist it does (sample-real4x8 on one row of four sensors:
+    the fist 13.6° → 4.4°)."""
+    worst = a + int(np.argmax(chi2[a:b]))
+    deepest = a + int(np.argmax(signal[a:b]))
+    return [worst, deepest] if strongest and abs(deepest - worst) > window else [worst]
+
+
+def _search(run: Runner, model: _core.Model, tracker: _core.Tracker, states: FloatArray, m: int,
+            chi2_m: float, span: tuple[int, int], window: int, t: FloatArray, y: FloatArray,
+            mask: Mask, seeds: FloatArray, init_cov: FloatArray, costs: _Costs,
+            settings: RepairSettings) -> FloatArray | None:
+    """The best candidate track over span [lo, hi) from the other branches at frame m (whose
+    χ² is chi2_m), when it beats the states there (see _Segment.better); else None."""
+    lo, hi = span
+    noise = tracker.noise_ut
+    anchors = [np.zeros(states.shape[1]), states[lo], states[hi - 1]]
+    cands = _candidates(run, model, y[m], mask[m], states[m], chi2_m, anchors, seeds, noise,
+                        tracker.max_iter, settings.candidates)
+    segment = _Segment(model, tracker, m, t, y, mask, init_cov, costs, settings)
+    # a cheap screen over a short window around m, then the whole padded segment
+    near = (max(lo, m - 2 * window), min(hi, m + 2 * window))
+    screened = segment.better(run, cands, near, _objective_on(model, states, y, mask, near, m,
+                                                              costs))
+    cands = [x for x, ok in zip(cands, screened, strict=True) if ok is not None]
+    whole = _objective_on(model, states, y, mask, span, m, costs)
+    best, best_cost = None, np.inf
+    for found in segment.better(run, cands, span, whole):
+        if found is not None and found[1] < best_cost:
+            best, best_cost = found
+    return best
+
+
 def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatArray, mask: Mask,
            states: FloatArray, seeds: FloatArray, settings: RepairSettings,
            pose_prior: tuple[FloatArray, FloatArray, FloatArray] | None = None
@@ -248,7 +288,6 @@ def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatAr
     segments were replaced. y has zeros where mask is 0; pose_prior: the tracker's static
     pose prior around 0, σ, yield angle and wide σ (3K,) rad (EstimateOptions.pose_prior)."""
     noise = tracker.noise_ut
-    p = states.shape[1]
     n_frames = states.shape[0]
     states = states.copy()
     # the smoothed states are held by the prior: their χ² is close to the number of readings
@@ -257,6 +296,7 @@ def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatAr
     init_cov, costs = scoring(model, tracker, dt, pose_prior)
     window = max(3, round(settings.window_s / dt))
     pad = max(3, round(settings.pad_s / dt))
+    signal = np.sum(np.where(mask == READING, y, 0.0) ** 2, axis=1)
     with threads.runner() as run:  # the candidates side by side
         replaced = 0
         tried: set[tuple[int, int]] = set()
@@ -273,24 +313,17 @@ def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatAr
                     continue  # unchanged since a round that found nothing better
                 tried.add((a, b))
                 lo, hi = max(0, a - pad), min(n_frames, b + pad)
-                m = a + int(np.argmax(chi2[a:b]))
-                anchors = [np.zeros(p), states[lo], states[hi - 1]]
-                cands = _candidates(run, model, y[m], mask[m], states[m], chi2[m], anchors, seeds,
-                                    noise, tracker.max_iter, settings.candidates)
-
-                segment = _Segment(model, tracker, m, t, y, mask, init_cov, costs, settings)
-                # a cheap screen over a short window around m, then the whole padded segment
-                near = (max(lo, m - 2 * window), min(hi, m + 2 * window))
-                near_now = _objective_on(model, states, y, mask, near, m, costs)
-                whole = _objective_on(model, states, y, mask, (lo, hi), m, costs)
-                screened = segment.better(run, cands, near, near_now)
-                cands = [x for x, ok in zip(cands, screened, strict=True) if ok is not None]
-                best, best_cost = None, np.inf
-                for found in segment.better(run, cands, (lo, hi), whole):
-                    if found is not None and found[1] < best_cost:
-                        best, best_cost = found
-                if best is not None:
-                    states[lo:hi] = best
+                # each anchor in turn: the second's branch has to beat what the first left
+                found = False
+                for m in anchor_frames(chi2, signal, a, b, window, settings.strongest):
+                    chi2_m = float(chi2[m]) if not found else float(np.sum(residuals(
+                        y[m:m + 1], model.predict(states[m:m + 1]), mask[m:m + 1]) ** 2)) / noise ** 2
+                    best = _search(run, model, tracker, states, m, chi2_m, (lo, hi), window, t, y,
+                                   mask, seeds, init_cov, costs, settings)
+                    if best is not None:
+                        states[lo:hi] = best
+                        found = True
+                if found:
                     replaced += 1
                     changed = True
             if not changed:

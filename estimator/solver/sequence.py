@@ -98,7 +98,8 @@ def _track(model: _core.Model, t: FloatArray, y: FloatArray, mask: NDArray[np.ui
     if smooth and options.repair:
         with stage("repair"):
             states_all, _ = repair(model, tracker, t, y, mask, states_all, options.seeds(),
-                                   RepairSettings(), options.pose_prior(model.n_fingers))
+                                   RepairSettings(strongest=options.repair_strongest),
+                                   options.pose_prior(model.n_fingers))
     if smooth:
         # the smoothed states changed: recompute their residuals
         predicted = model.predict(np.ascontiguousarray(states_all))

@@ -17,7 +17,7 @@ from estimator.pipeline import estimate_recording
 from estimator.rig import Rig
 from estimator.simulate import SimulationOptions, make_motion, simulate
 from estimator.solver import EstimateOptions, EstimateResult, FrameStatus
-from estimator.solver.repair import flagged_segments
+from estimator.solver.repair import anchor_frames, flagged_segments
 from estimator.solver.sequence import make_tracker, nominal_step
 from tests.helpers import two_rows_of_four
 
@@ -133,6 +133,18 @@ def test_flagged_segments_find_a_windowed_excess() -> None:
     assert len(segments) == 1
     a, b = segments[0]
     assert 180 <= a <= 220 and 240 <= b <= 285
+
+
+def test_a_segment_is_searched_at_its_worst_fit_and_at_its_strongest_field() -> None:
+    """A fist's worst fit comes on the way in; its strongest field is deep in it. Both are
+    searched, once when they coincide, and only the worst without `strongest`."""
+    chi2 = np.zeros(100)
+    signal = np.zeros(100)
+    chi2[[30, 55]] = [40.0, 90.0]  # outside [40, 80) does not count
+    signal[[45, 70, 90]] = [5.0, 9.0, 99.0]
+    assert anchor_frames(chi2, signal, 40, 80, 5) == [55, 70]
+    assert anchor_frames(chi2, signal, 40, 80, 5, strongest=False) == [55]
+    assert anchor_frames(chi2, signal, 40, 80, 15) == [55]  # 15 frames apart: the same place
 
 
 def test_abduction_prior_removes_four_by_four_branches(example_rig: Rig) -> None:
