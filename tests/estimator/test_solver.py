@@ -147,6 +147,23 @@ def test_a_segment_is_searched_at_its_worst_fit_and_at_its_strongest_field() -> 
     assert anchor_frames(chi2, signal, 40, 80, 15) == [55]  # 15 frames apart: the same place
 
 
+def test_searching_the_strongest_field_finds_branches_the_worst_fit_misses(example_rig: Rig
+                                                                          ) -> None:
+    """Four fingers on four sensors, exact rig, 0.5 µT noise, sessions with fists: the repair
+    searching each stretch at its strongest-field frame too reads four gloves better on
+    average (about 1.97° → 1.62°) than searching at the worst-fitting frame alone."""
+    alone, both = [], []
+    for seed in range(4):
+        sim = simulate(example_rig, make_motion("session", 50.0, 25.0),
+                       SimulationOptions(noise_ut=0.5, seed=seed))
+        for strongest, out in ((False, alone), (True, both)):
+            result = estimate_recording(example_rig, sim.recording,
+                                        EstimateOptions(repair_strongest=strongest))
+            out.append(np.mean(_errors(result, sim.truth)))
+    assert np.mean(both) < np.mean(alone) - 0.2
+    assert max(both) < 2.5
+
+
 def test_abduction_prior_removes_four_by_four_branches(example_rig: Rig) -> None:
     """4 magnets, 4 sensors, 0.5 µT noise, exact rig: without the ab/adduction prior the
     tracker follows branches where a neighbour's ab/adduction stands in for one finger's
