@@ -152,14 +152,15 @@ def test_searching_the_strongest_field_finds_branches_the_worst_fit_misses(examp
     """Four fingers on four sensors, exact rig, 0.5 µT noise, sessions with fists: the repair
     searching each stretch at its strongest-field frame too reads four gloves better on
     average (about 1.97° → 1.62°) than searching at the worst-fitting frame alone."""
-    alone, both = [], []
+    alone: list[float] = []
+    both: list[float] = []
     for seed in range(4):
         sim = simulate(example_rig, make_motion("session", 50.0, 25.0),
                        SimulationOptions(noise_ut=0.5, seed=seed))
         for strongest, out in ((False, alone), (True, both)):
             result = estimate_recording(example_rig, sim.recording,
                                         EstimateOptions(repair_strongest=strongest))
-            out.append(np.mean(_errors(result, sim.truth)))
+            out.append(float(np.mean(_errors(result, sim.truth))))
     assert np.mean(both) < np.mean(alone) - 0.2
     assert max(both) < 2.5
 
