@@ -5,10 +5,11 @@ finger moved" and "another finger moved" fit one frame almost equally well. The 
 commit to the wrong branch and hold it: each frame's residual is then only a little above the
 noise, too little for the per-frame χ² test, but summed over a window it is unmistakable.
 Here such windows are found, candidate branches are taken from multistart solves at the
-window's most informative frame, each candidate is tracked (and smoothed) forward and
+segment's worst-fitting frame, each candidate is tracked (and smoothed) forward and
 backward from there, and a candidate replaces the tracked states over the padded segment when
 it fits the data clearly better and is more probable as a whole (data χ² plus the motion
-prior's cost of the track).
+prior's cost of the track). The same is then tried from the segment's strongest-field frame
+(anchor_frames), against what the first search left.
 
 The candidates' solves and tracks are independent: they run side by side (estimator.threads),
 each track on its own copy of the tracker, and are combined in the order a single thread
