@@ -72,7 +72,7 @@ class EstimateOptions:
     (estimator.solver.repair).
     repair_strongest: the repair also searches a stretch at its strongest-field frame (see
     estimator.solver.repair.anchor_frames). On for estimates (sample-real4x8 read on one row of
-    four sensors: 4.64° → 3.47° front, 5.21° → 4.21° back); off for the fit's first guess of
+    four sensors: 4.64° → 3.45° front, 5.21° → 4.22° back); off for the fit's first guess of
     the gesture, where it cost the 4/4 bench 3.55° → 3.83°.
     max_sigma_deg, max_rate_sigma_dps: caps on the filter's standard deviations (see
     Tracker.condition_state).

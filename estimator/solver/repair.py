@@ -9,7 +9,7 @@ segment's worst-fitting frame, each candidate is tracked (and smoothed) forward 
 backward from there, and a candidate replaces the tracked states over the padded segment when
 it fits the data clearly better and is more probable as a whole (data χ² plus the motion
 prior's cost of the track). The same is then tried from the segment's strongest-field frame
-(anchor_frames), against what the first search left.
+(anchor_frames), against what the first search left (_Segment.search).
 
 The candidates' solves and tracks are independent: they run side by side (estimator.threads),
 each track on its own copy of the tracker, and are combined in the order a single thread
@@ -228,6 +228,29 @@ class _Segment:
             out.append((track, total) if gain and total < current[1] else None)
         return out
 
+    def search(self, run: Runner, states: FloatArray, chi2_m: float, span: tuple[int, int],
+               window: int, seeds: FloatArray) -> FloatArray | None:
+        """The best candidate track over span [lo, hi) from the other branches at frame m
+        (where the states' χ² is chi2_m), when it beats the states there (see better); else
+        None."""
+        lo, hi = span
+        m = self.m
+        anchors = [np.zeros(states.shape[1]), states[lo], states[hi - 1]]
+        cands = _candidates(run, self.model, self.y[m], self.mask[m], states[m], chi2_m, anchors,
+                            seeds, self.tracker.noise_ut, self.tracker.max_iter,
+                            self.settings.candidates)
+        # a cheap screen over a short window around m, then the whole padded segment
+        near = (max(lo, m - 2 * window), min(hi, m + 2 * window))
+        screened = self.better(run, cands, near, _objective_on(self.model, states, self.y,
+                                                               self.mask, near, m, self.costs))
+        cands = [x for x, ok in zip(cands, screened, strict=True) if ok is not None]
+        whole = _objective_on(self.model, states, self.y, self.mask, span, m, self.costs)
+        best, best_cost = None, np.inf
+        for found in self.better(run, cands, span, whole):
+            if found is not None and found[1] < best_cost:
+                best, best_cost = found
+        return best
+
 
 def scoring(model: _core.Model, tracker: _core.Tracker, dt: float,
             pose_prior: tuple[FloatArray, FloatArray, FloatArray] | None
@@ -243,6 +266,14 @@ def scoring(model: _core.Model, tracker: _core.Tracker, dt: float,
     return init_cov, costs
 
 
+def frame_chi2(model: _core.Model, states: FloatArray, y: FloatArray, mask: Mask,
+               noise_ut: float) -> FloatArray:
+    """χ² (F,) of each frame's readings y (F, 3N) under the states (F, 3K), at noise σ (µT)."""
+    predicted = model.predict(np.ascontiguousarray(states))
+    chi2: FloatArray = np.sum(residuals(y, predicted, mask) ** 2, axis=1) / noise_ut ** 2
+    return chi2
+
+
 def anchor_frames(chi2: FloatArray, signal: FloatArray, a: int, b: int, window: int,
                   strongest: bool = True) -> list[int]:
     """Where a flagged segment [a, b) is searched for other branches: its worst-fitting frame
@@ -250,35 +281,10 @@ def anchor_frames(chi2: FloatArray, signal: FloatArray, a: int, b: int, window: 
 
     The worst fit of a fist comes early, on the way in, where the branch near the truth does not
     yet pass the screens; in the deep fist it does (sample-real4x8 on one row of four sensors:
-    the fist 13.6° → 4.4°)."""
+    the fist 13.8° → 5.4° front, 9.8° → 3.5° back)."""
     worst = a + int(np.argmax(chi2[a:b]))
     deepest = a + int(np.argmax(signal[a:b]))
     return [worst, deepest] if strongest and abs(deepest - worst) > window else [worst]
-
-
-def _search(run: Runner, model: _core.Model, tracker: _core.Tracker, states: FloatArray, m: int,
-            chi2_m: float, span: tuple[int, int], window: int, t: FloatArray, y: FloatArray,
-            mask: Mask, seeds: FloatArray, init_cov: FloatArray, costs: _Costs,
-            settings: RepairSettings) -> FloatArray | None:
-    """The best candidate track over span [lo, hi) from the other branches at frame m (whose
-    χ² is chi2_m), when it beats the states there (see _Segment.better); else None."""
-    lo, hi = span
-    noise = tracker.noise_ut
-    anchors = [np.zeros(states.shape[1]), states[lo], states[hi - 1]]
-    cands = _candidates(run, model, y[m], mask[m], states[m], chi2_m, anchors, seeds, noise,
-                        tracker.max_iter, settings.candidates)
-    segment = _Segment(model, tracker, m, t, y, mask, init_cov, costs, settings)
-    # a cheap screen over a short window around m, then the whole padded segment
-    near = (max(lo, m - 2 * window), min(hi, m + 2 * window))
-    screened = segment.better(run, cands, near, _objective_on(model, states, y, mask, near, m,
-                                                              costs))
-    cands = [x for x, ok in zip(cands, screened, strict=True) if ok is not None]
-    whole = _objective_on(model, states, y, mask, span, m, costs)
-    best, best_cost = None, np.inf
-    for found in segment.better(run, cands, span, whole):
-        if found is not None and found[1] < best_cost:
-            best, best_cost = found
-    return best
 
 
 def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatArray, mask: Mask,
@@ -302,9 +308,7 @@ def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatAr
         replaced = 0
         tried: set[tuple[int, int]] = set()
         for _ in range(settings.rounds):
-            predicted = model.predict(np.ascontiguousarray(states))
-            residual = residuals(y, predicted, mask)
-            chi2 = np.sum(residual ** 2, axis=1) / noise ** 2
+            chi2 = frame_chi2(model, states, y, mask, noise)
             segments = flagged_segments(chi2, dof, window, settings.z)
             if not segments:
                 break
@@ -317,10 +321,12 @@ def repair(model: _core.Model, tracker: _core.Tracker, t: FloatArray, y: FloatAr
                 # each anchor in turn: the second's branch has to beat what the first left
                 found = False
                 for m in anchor_frames(chi2, signal, a, b, window, settings.strongest):
-                    chi2_m = float(chi2[m]) if not found else float(np.sum(residuals(
-                        y[m:m + 1], model.predict(states[m:m + 1]), mask[m:m + 1]) ** 2)) / noise ** 2
-                    best = _search(run, model, tracker, states, m, chi2_m, (lo, hi), window, t, y,
-                                   mask, seeds, init_cov, costs, settings)
+                    chi2_m = float(chi2[m])
+                    if found:  # frame m's χ² under the states the first search left
+                        chi2_m = float(frame_chi2(model, states[m:m + 1], y[m:m + 1],
+                                                  mask[m:m + 1], noise)[0])
+                    segment = _Segment(model, tracker, m, t, y, mask, init_cov, costs, settings)
+                    best = segment.search(run, states, chi2_m, (lo, hi), window, seeds)
                     if best is not None:
                         states[lo:hi] = best
                         found = True
