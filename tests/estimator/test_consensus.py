@@ -100,9 +100,10 @@ def test_the_alternatives_survive_the_fit_file(four_on_four: Takes, tmp_path: Pa
 
 
 def test_sample_real4x8_on_one_row_of_sensors(shared_data: Path) -> None:
-    """An independently made 4/4 glove (bench/rows.py): the median changes little there,
-    since in its fist the three rigs go astray together; it must not cost more than it gains
-    (front row 4.54° → 4.64°, back row 5.46° → 5.21°)."""
+    """An independently made 4/4 glove (bench/rows.py): the median must not cost more than it
+    gains, and both rows stay near what they read since the repair also searches the fist at
+    its strongest field (the glide's rig alone → the median: front row 3.66° → 3.45°, back row
+    4.37° → 4.22°; before that search 4.64° and 5.21°)."""
     folder = shared_data / "sample-real4x8"
     median, alone = [], []
     for sensors in ROWS.values():
@@ -110,7 +111,7 @@ def test_sample_real4x8_on_one_row_of_sensors(shared_data: Path) -> None:
         assert len(row.fit.alternatives) == 2
         median.append(row.error(row.fit))
         alone.append(row.error(replace(row.fit, alternatives=())))
-    assert max(median) < 5.6 and np.mean(median) <= np.mean(alone) + 0.1, (median, alone)
+    assert max(median) < 4.6 and np.mean(median) <= np.mean(alone) + 0.1, (median, alone)
 
 
 def test_estimate_on_the_command_line_says_it_took_the_median(four_on_four: Takes,
