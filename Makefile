@@ -43,6 +43,7 @@ bench: install
 	$(BIN)/python bench/thesis_tables.py
 	$(BIN)/python bench/pipeline.py
 	$(BIN)/python bench/rows.py
+	$(BIN)/python bench/observability.py
 	$(BIN)/python bench/live.py
 	$(BIN)/python bench/server_load.py
 
