@@ -1,18 +1,17 @@
-"""How well a sensor layout sees each finger bend alone, against its neighbours mimicking it.
+"""How well a sensor layout sees each finger bend alone, against a neighbour mimicking it.
 
     .venv/bin/python bench/observability.py [--folder ../shared/data/sample-real4x8]
                                             [--noise 0.5] [--fitted]
 
 For each layout (the bench's 4 and 8 sensor brackets; with the sample, its rig on each row of
 four sensors and on all eight) and each finger bent alone along the path a test motion takes
-(MCP/PIP 24/16°, 46/30°, 68/44°, the others straight): how far the readings move from the open
-hand (|Δ|, µT, the norm over every reading), and how closely one other finger bending alone
-reproduces that change (the best such flex and its residual, µT, from a grid and a bounded
-least-squares polish): the misreading the estimator makes, a finger's flexion credited to its
-neighbour. Both are also given against the noise over the same readings (σ·√(3N)). Where the
-neighbour leaves about 1σ, the readings barely tell the two apart: only the rig's accuracy
-and the motion prior can, and a rig a few µT off (what the calibrations leave on four sensors)
-can pick the neighbour.
+(estimator.observability.PATH_DEG, the others straight): how far the readings move from the
+open hand (|Δ|, µT, the norm over every reading), and how closely one other finger bending
+alone reproduces that change (the best such flex and what it leaves, µT): the misreading the
+estimator makes, a finger's flexion credited to its neighbour. Both also in σ of the noise
+over the same readings (σ·√(3N)). Where the neighbour leaves about 1σ, the readings barely
+tell the two apart: only the rig's accuracy and the motion prior can, and a rig a few µT off
+(what the calibrations leave on four sensors) can pick the neighbour.
 
 The layouts are the caliper rigs as given; with --fitted, the sample's rows are on the rig
 that bench/rows.py fits (gesture and glide), which is what the estimate runs on.
@@ -24,85 +23,29 @@ import argparse
 import sys
 from pathlib import Path
 
-import numpy as np
-from numpy.typing import NDArray
-from scipy.optimize import least_squares
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench.common import FOUR, rig_with
 from bench.rows import ROWS, SAMPLE, one_row
-from estimator import _core
 from estimator.calibration.gesture import apply_fit_to_rig
-from estimator.model import compiled_model, geometry
+from estimator.model import geometry
+from estimator.observability import PATH_DEG, observability
 from estimator.rig import Rig, load_rig
-
-FloatArray = NDArray[np.float64]
-PATH_DEG = ((24.0, 16.0), (46.0, 30.0), (68.0, 44.0))  # MCP, PIP of the finger bent alone
-GRID = 21  # grid points per angle of a mimicking finger
-
-
-def bent(k: int, n_fingers: int, mcp_deg: float, pip_deg: float) -> FloatArray:
-    """The state (3K,) rad with finger k at MCP/PIP and the others straight."""
-    state = np.zeros((n_fingers, 3))
-    state[k, :2] = np.radians([mcp_deg, pip_deg])
-    return state.ravel()
-
-
-def mimic(model: _core.Model, k: int, target: FloatArray) -> tuple[float, int, FloatArray]:
-    """The lone flex of another finger (MCP, PIP from straight to the model's bounds,
-    ab/adduction 0, finger k straight) whose readings come closest to `target` (3N,) µT: its
-    residual norm (µT), the finger and its (MCP, PIP) rad. A grid, then bounded least squares
-    from the best of each finger."""
-    n_fingers = model.n_fingers
-    lower, upper = model.bounds()
-    best: tuple[float, int, FloatArray] = (np.inf, -1, np.zeros(2))
-    for j in (j for j in range(n_fingers) if j != k):
-        free = np.array([3 * j, 3 * j + 1])
-        low, high = np.maximum(lower[free], 0.0), upper[free]
-
-        def state_of(x: FloatArray, free: NDArray[np.intp] = free) -> FloatArray:
-            state = np.zeros(3 * n_fingers)
-            state[free] = x
-            return state
-
-        def residual(x: FloatArray) -> FloatArray:
-            return np.asarray(model.predict(np.ascontiguousarray(state_of(x)[None]))[0]
-                              - target)
-
-        def jacobian(x: FloatArray, free: NDArray[np.intp] = free) -> FloatArray:
-            return np.asarray(model.jacobian(np.ascontiguousarray(state_of(x)))[:, free])
-
-        grid = np.array([[m, p] for m in np.linspace(low[0], high[0], GRID)
-                         for p in np.linspace(low[1], high[1], GRID)])
-        states = np.ascontiguousarray([state_of(x) for x in grid])
-        start = grid[int(np.argmin(np.linalg.norm(model.predict(states) - target, axis=1)))]
-        fitted = least_squares(residual, np.clip(start, low + 1e-9, high - 1e-9),
-                               jac=jacobian, bounds=(low, high))
-        norm = float(np.linalg.norm(fitted.fun))
-        if norm < best[0]:
-            best = (norm, j, np.asarray(fitted.x))
-    return best
 
 
 def layout(label: str, rig: Rig, sensors: list[str], noise_ut: float) -> None:
     """Print each finger's change and its best mimic's residual on these sensors."""
-    geom = geometry(rig, sensors=sensors)
-    model = compiled_model(geom)
-    k_all = geom.n_fingers
-    open_hand = model.predict(np.zeros((1, 3 * k_all)))[0]
-    floor = noise_ut * np.sqrt(open_hand.size)
-    print(f"{label}: {geom.n_sensors} sensors, noise over the readings {floor:.1f} µT")
-    for k, finger in enumerate(geom.fingers):
-        cells = []
-        for mcp, pip in PATH_DEG:
-            target = model.predict(bent(k, k_all, mcp, pip)[None])[0]
-            norm, other, angles = mimic(model, k, target)
-            cells.append(f"{mcp:.0f}/{pip:.0f}: |Δ| {np.linalg.norm(target - open_hand):5.1f}"
-                         f" ({np.linalg.norm(target - open_hand) / floor:4.1f}σ), "
-                         f"{geom.fingers[other]:6s} {np.degrees(angles[0]):3.0f}/"
-                         f"{np.degrees(angles[1]):3.0f} leaves {norm:4.1f} ({norm / floor:3.1f}σ)")
-        print(f"    {finger:7s} " + "   ".join(cells), flush=True)
+    seen = observability(geometry(rig, sensors=sensors), noise_ut)
+    floor = seen.floor_ut
+    print(f"{label}: {len(sensors)} sensors, noise over the readings {floor:.1f} µT")
+    for k, finger in enumerate(seen.fingers):
+        cells = [f"{mcp:.0f}/{pip:.0f}: |Δ| {seen.change[k, p]:5.1f} ({seen.change[k, p] / floor:4.1f}σ), "
+                 f"{seen.neighbour[k][p]:6s} {seen.neighbour_deg[k, p, 0]:3.0f}/"
+                 f"{seen.neighbour_deg[k, p, 1]:3.0f} leaves {seen.residual[k, p]:4.1f} "
+                 f"({seen.residual[k, p] / floor:3.1f}σ)" for p, (mcp, pip) in enumerate(PATH_DEG)]
+        print(f"    {finger:7s} " + "   ".join(cells))
+    pairs = ", ".join(f"{a} from {b}" for a, b in seen.ambiguous()) or "none"
+    print(f"    barely told apart (fit.json's observability): {pairs}", flush=True)
 
 
 def main() -> None:

@@ -169,6 +169,12 @@ def _fit_result(fitted: FitCalibration, note: str) -> Result:
     quality["with_glide"] = bool(isinstance(glide, dict) and glide.get("used"))
     if isinstance(glide, dict) and not glide.get("used"):
         note = note or f"the tendon glide was not used: {glide.get('reason')}"
+    pairs = (data.get("observability") or {}).get("ambiguous") or []
+    if pairs:  # estimator.observability: the layout, not the take, is what to change
+        told = ", ".join(f"{a} from {b}" for a, b in pairs)
+        quality["barely_told_apart"] = told
+        note = "; ".join(filter(None, [note, f"the sensors barely tell a lone flex of {told}: "
+                                             "place the bracket nearer the knuckles"]))
     if note:
         quality["note"] = note
     return Result(data, quality)

@@ -29,6 +29,7 @@ from estimator.model import (
     thesis_bounded,
     uniform_basis,
 )
+from estimator.observability import observability
 from estimator.pipeline import Measurements, measurements
 from estimator.rig import Rig
 from estimator.solver import EstimateOptions, estimate_sequence
@@ -170,6 +171,8 @@ def calibrate_fit(rig: Rig, rec: Recording, iron: IronCalibration | None,
         raise InputError(rec.source, f"the gesture does not fit the rig (residual "
                          f"{cal.residual_ut:.2f} µT against noise {noise:.2f} µT): wrong "
                          f"fingers moved, or the PIP joints bent")
+    if geom.n_fingers > 1:  # which lone flexes the sensors barely tell from a neighbour's
+        common["observability"] = observability(cal.correction.apply(geom), noise).to_dict()
     extra = {**common, "residual_uT": round(cal.residual_ut, 4),
              "identifiability": {k: {"value": round(float(v), 4), "sd": round(float(s), 4),
                                      "prior_sd": None if not np.isfinite(p) else round(float(p), 4),
