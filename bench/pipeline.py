@@ -63,12 +63,17 @@ class Scenario:
     target_deg: float
     motion: str = "random"
     harder: bool = False  # the HARDER glove
+    #: the bracket this far nearer the wrist (mm) than the example rig's, under the knuckles
+    bracket_back_mm: float = 0.0
 
 
 SCENARIOS = [
     Scenario("1/4-still", 4, ["index"], "still", False, 2.0),
     Scenario("4/8-still", 8, FOUR, "still", False, 3.0, "session"),
     Scenario("4/4-still", 4, FOUR, "still", False, 6.0, "session"),
+    # like sample-real4x8's back row: a lone flex there barely moves the readings
+    # (estimator.observability)
+    Scenario("4/4-back", 4, FOUR, "still", False, 6.0, "session", bracket_back_mm=25.0),
     Scenario("1/4-turning-imu", 4, ["index"], "turning", True, 3.0),
     Scenario("1/4-turning", 4, ["index"], "turning", False, 4.0),
     Scenario("1/4-harder", 4, ["index"], "still", False, 3.0, harder=True),
@@ -101,7 +106,9 @@ class Takes:
 def make_takes(scenario: Scenario, seed: int, test_seconds: float | None = None,
                glide: bool = False) -> Takes:
     rig = rig_with(scenario.sensors, scenario.fingers)
-    rig = replace(rig, sensors=tuple(replace(s, range_ut=1200.0) for s in rig.sensors))
+    back = scenario.bracket_back_mm / 1000.0
+    rig = replace(rig, sensors=tuple(replace(s, range_ut=1200.0, position=(
+        s.position[0] - back, s.position[1], s.position[2])) for s in rig.sensors))
     opts = replace(GLOVE, seed=seed, imu=scenario.imu)
     if scenario.harder:
         opts = replace(opts, **HARDER)  # type: ignore[arg-type]

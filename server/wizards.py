@@ -173,8 +173,9 @@ def _fit_result(fitted: FitCalibration, note: str) -> Result:
     if pairs:  # estimator.observability: the layout, not the take, is what to change
         told = ", ".join(f"{a} from {b}" for a, b in pairs)
         quality["barely_told_apart"] = told
-        note = "; ".join(filter(None, [note, f"the sensors barely tell a lone flex of {told}: "
-                                             "place the bracket nearer the knuckles"]))
+        note = "; ".join(filter(None, [note, f"the sensors barely tell a lone flex of {told}; "
+                                             "a bracket nearer the knuckles sees each finger "
+                                             "more clearly"]))
     if note:
         quality["note"] = note
     return Result(data, quality)

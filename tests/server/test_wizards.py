@@ -13,7 +13,7 @@ from server.wizards import finish
 def test_a_bracket_far_from_the_knuckles_is_named_in_the_fit_result() -> None:
     """Four fingers on four sensors 25 mm nearer the wrist than the bench's bracket (like
     sample-real4x8's back row): the fit is made, and its result names the fingers the
-    sensors barely tell from a neighbour and asks for the bracket nearer the knuckles."""
+    sensors barely tell from a neighbour and suggests the bracket nearer the knuckles."""
     rig = rig_with(4, FOUR)
     rig = replace(rig, sensors=tuple(
         replace(s, position=(s.position[0] - 0.025, s.position[1], s.position[2]))
