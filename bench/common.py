@@ -17,5 +17,12 @@ def rig_with(n_sensors: int, fingers: list[str]) -> Rig:
     return replace(base, sensors=tuple(sensors), magnets_on=tuple(fingers))
 
 
+def toward_wrist(rig: Rig, mm: float) -> Rig:
+    """The rig with every sensor moved mm along −x, toward the wrist (away from the knuckles)."""
+    return replace(rig, sensors=tuple(
+        replace(s, position=(s.position[0] - mm / 1000.0, s.position[1], s.position[2]))
+        for s in rig.sensors))
+
+
 FOUR = ["index", "middle", "ring", "pinky"]
 

@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bench.common import FOUR, rig_with
+from bench.common import FOUR, rig_with, toward_wrist
 from estimator.calibration.fit import calibrate_fit
 from estimator.calibration.gesture import FitCalibration
 from estimator.calibration.iron import IronCalibration
@@ -105,10 +105,8 @@ class Takes:
 
 def make_takes(scenario: Scenario, seed: int, test_seconds: float | None = None,
                glide: bool = False) -> Takes:
-    rig = rig_with(scenario.sensors, scenario.fingers)
-    back = scenario.bracket_back_mm / 1000.0
-    rig = replace(rig, sensors=tuple(replace(s, range_ut=1200.0, position=(
-        s.position[0] - back, s.position[1], s.position[2])) for s in rig.sensors))
+    rig = toward_wrist(rig_with(scenario.sensors, scenario.fingers), scenario.bracket_back_mm)
+    rig = replace(rig, sensors=tuple(replace(s, range_ut=1200.0) for s in rig.sensors))
     opts = replace(GLOVE, seed=seed, imu=scenario.imu)
     if scenario.harder:
         opts = replace(opts, **HARDER)  # type: ignore[arg-type]

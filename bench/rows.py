@@ -73,11 +73,12 @@ def one_row(folder: Path, sensors: list[str]) -> Row:
                read_poses(folder / "truth.csv").angles)
 
 
-def bins(row: Row, rigs: list[tuple[str, FitCalibration]], rate_hz: float = 50.0) -> None:
+def bins(row: Row, rigs: list[tuple[str, FitCalibration]]) -> None:
     """Per second of the test: each rig's error (°) / RMS residual (µT), and the truth's
     MCP/PIP (°) of each finger."""
     runs = [row.estimate(fit) for _, fit in rigs]
-    step = int(rate_hz)
+    rate_hz = 1.0 / float(np.median(np.diff(row.test.t)))
+    step = round(rate_hz)
     print("      s  " + "  ".join(f"{label[:11]:>11s}" for label, _ in rigs)
           + "   truth MCP/PIP per finger")
     for start in range(0, row.truth.shape[0], step):

@@ -2,22 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
-from bench.common import FOUR, rig_with
+from bench.common import FOUR, rig_with, toward_wrist
 from bench.pipeline import Takes
 from estimator.model import compiled_model, geometry
 from estimator.observability import MIN_SIGMA, bent, mimic, observability
-from estimator.rig import Rig
-
-
-def _moved_back(rig: Rig, dx_m: float) -> Rig:
-    """The rig with every sensor moved dx_m along x (negative: toward the wrist)."""
-    return replace(rig, sensors=tuple(
-        replace(s, position=(s.position[0] + dx_m, s.position[1], s.position[2]))
-        for s in rig.sensors))
 
 
 def test_a_neighbours_own_flex_is_its_exact_mimic() -> None:
@@ -41,7 +31,7 @@ def test_a_bracket_far_from_the_knuckles_is_reported() -> None:
     assert near.floor_ut == 0.5 * np.sqrt(12)
     assert near.ambiguous() == []
     assert np.all(near.change[:, 1] > 10 * near.floor_ut)
-    far = observability(geometry(_moved_back(rig, -0.025)), 0.5)
+    far = observability(geometry(toward_wrist(rig, 25.0)), 0.5)
     assert [finger for finger, _ in far.ambiguous()] == ["index", "middle", "ring"]
     assert all(neighbour != finger for finger, neighbour in far.ambiguous())
     assert np.all(far.change[:, 1] < 0.5 * near.change[:, 1])

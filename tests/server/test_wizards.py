@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
-from bench.common import FOUR, rig_with
+from bench.common import FOUR, rig_with, toward_wrist
 from estimator.simulate import SimulationOptions, make_motion, simulate
 from estimator.simulate.simulator import draw_glove
 from server.wizards import finish
@@ -14,10 +12,7 @@ def test_a_bracket_far_from_the_knuckles_is_named_in_the_fit_result() -> None:
     """Four fingers on four sensors 25 mm nearer the wrist than the bench's bracket (like
     sample-real4x8's back row): the fit is made, and its result names the fingers the
     sensors barely tell from a neighbour and suggests the bracket nearer the knuckles."""
-    rig = rig_with(4, FOUR)
-    rig = replace(rig, sensors=tuple(
-        replace(s, position=(s.position[0] - 0.025, s.position[1], s.position[2]))
-        for s in rig.sensors))
+    rig = toward_wrist(rig_with(4, FOUR), 25.0)
     opts = SimulationOptions(noise_ut=0.5, caliper_error_mm=3.0, magnet_offset_mm=3.0,
                              remanence_scale=0.96, seed=1)
     measured = draw_glove(rig, opts).measured_rig
