@@ -199,7 +199,8 @@ DEEP_EXTENSION_DEG = -20.0
 def deep_extension(gloves: list[Takes], errs: list[FloatArray]) -> str:
     """Each finger's mean MCP error over the frames its true MCP is extended past
     DEEP_EXTENSION_DEG: the phase mean can meet its target while one finger's hyperextension
-    is read at half its depth (the README's middle and ring)."""
+    is read at half its depth (the middle and ring: see
+    docs/notes/2026-12-22-estimator-choices.md, "Hyperextension")."""
     deep = np.concatenate([g.test.truth.angles[:, :, 0] for g in gloves]) < DEEP_EXTENSION_DEG
     mcp_error = np.concatenate(errs)[:, :, 0]  # (F, K)
     parts = [f"{name} {np.nanmean(mcp_error[deep[:, k], k]):.1f}"

@@ -8,7 +8,7 @@ wrong branches of its own (one finger's flexion credited to its neighbours), at 
 moments. The median of three estimates, joint by joint and frame by frame, keeps the two
 that agree where one has gone astray. bench/pipeline.py's 4/4-still gloves with the glide,
 against the fit's own rig alone: seeds 0–9 4.33° → 3.55°, seeds 10–19 (held out)
-4.52° → 3.28° (README, "The median of three rigs").
+4.52° → 3.28° (see docs/notes/2026-12-22-four-sensors.md, "The median of three rigs").
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Offline demo (`make serve` until the server exists): simulate recordings with the example
+"""Offline demo (`make demo`), no server needed: simulate recordings with the example
 rig, estimate them, and print the joint-angle error against the truth."""
 
 from __future__ import annotations

@@ -26,7 +26,8 @@ THESIS_UPPER = np.radians([90.0, 110.0, 30.0])
 #: open hand the field hardly changes with flexion, so without it noise pushes resting fingers
 #: into hyperextension (4/8-still 2.31° → 10.3° with the wide bounds alone); a real −30°
 #: changes the readings by far more than the prior's pull. The ratio follows the bounds' (PIP
-#: hyperextends half as far as MCP). Chosen with bench/pipeline.py (README, "Estimator choices").
+#: hyperextends half as far as MCP). Chosen with bench/pipeline.py
+#: (see docs/notes/2026-12-22-estimator-choices.md, "Hyperextension").
 EXTENSION_SD = np.radians([4.0, 2.0, np.inf])
 
 

@@ -8,7 +8,7 @@ leaves about the noise over the readings, only the rig's accuracy and the motion
 which finger bent. On sample-real4x8's back row (s4–s7, 25 mm further from the knuckles than
 the front row) the ring finger's flex at MCP/PIP 46°/30° moves the twelve readings by 6.9 µT
 and the middle finger's reproduces it to 0.9σ; on the front row 30.8 µT and 4.5σ
-(bench/observability.py; README, "Calibration").
+(bench/observability.py; see docs/notes/2026-12-22-four-sensors.md, "The observability report").
 """
 
 from __future__ import annotations

@@ -44,7 +44,7 @@ GLIDE_TILT_RAD = float(np.radians(5.0))
 #: where their positions (±0.5 mm on the bracket) and the MCP centre (±3 mm by caliper) decide
 #: the field, and the glide pins them. bench/pipeline.py --glide, 30 s tests, seeds 0–9 (chosen
 #: on): 1/4-still 2.74° → 1.55°, 1/4-harder 4.07° → 2.18°, sample-real1 0.82° → 0.69°
-#: (README, Calibration)
+#: (see docs/notes/2026-12-22-calibration.md, "One finger with a glide")
 ONE_FINGER_GLIDE = {"sensor_m": 0.0003, "mcp_m": 0.001, "tilt_rad": GLIDE_TILT_RAD}
 #: the prior sd that holds a global at its prior (its Jacobian is not computed)
 HELD = 1e-9
@@ -58,7 +58,7 @@ class Priors:
     magnet's offset at 1 mm: the gesture (MCP only, PIP straight) cannot tell the bones
     apart, and with realistic priors the free directions soaked up small model errors. Over
     sample-real1 and five simulated gloves (bench/pipeline.py) σ = 2 mm / 3 mm gave 2.2° and
-    3.0° mean error, these values 1.26° and 1.7° (README, "Calibration").
+    3.0° mean error, these values 1.26° and 1.7° (see docs/notes/2026-12-22-calibration.md).
 
     The sensor positions (±0.5 mm off on the bracket) matter most with several magnets: on
     4 fingers / 8 sensors the true rig with the bracket's caliper positions gave 6.6° against

@@ -44,7 +44,8 @@ class LookBackSettings:
     standard deviations, that starts a look; candidates: branches tried; min_gain: data χ² a
     candidate must save per frame of the window to be taken (four times the offline repair's:
     with no hindsight past the newest frame, a wrong branch that fits a short window a little
-    better is easier to take; chosen on bench/live.py's gloves, see the README)."""
+    better is easier to take; chosen on bench/live.py's gloves, see
+    docs/notes/2026-12-22-live-estimation.md)."""
 
     window_s: float = 0.3
     z: float = 4.0

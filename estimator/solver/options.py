@@ -66,7 +66,8 @@ class EstimateOptions:
     abandon_iter: a re-seed start whose data cost after this many iterations is still above
         the current frame's is given up (Tracker.abandon_iter; −1: never). 10 rather than 20:
         the harder gloves' estimates 82 s → 62 s for five, sample-real4x8 2.10° → 1.98°,
-        the ordinary bench gloves as they were (issue 14's note). The calibration passes keep
+        the ordinary bench gloves as they were (see docs/notes/2026-12-22-estimator-choices.md,
+        "Wrong basins"). The calibration passes keep
         CALIBRATION_ABANDON_ITER.
     repair (smoother only): re-track stretches whose windowed χ² shows a wrong branch
     (estimator.solver.repair).

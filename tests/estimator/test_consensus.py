@@ -62,7 +62,7 @@ def test_the_median_reads_four_sensors_better_than_each_rig(four_on_four: Takes)
              for f in (fit, *fit.alternatives)]
     median = float(np.nanmean(errors(four_on_four, fit, EstimateOptions(), True)[0]))
     # seed 0: the glide's rig 4.68°, MCP centres freer 4.53°, the gesture alone 9.23°; the
-    # median 4.11° (seeds 0–9 4.33° → 3.55°, README)
+    # median 4.11° (seeds 0–9 4.33° → 3.55°, docs/notes/2026-12-22-four-sensors.md)
     assert median < min(alone) - 0.25, (median, alone)
     sim = four_on_four.test
     result = estimate_recording(four_on_four.measured_rig, sim.recording, EstimateOptions(),
@@ -101,9 +101,10 @@ def test_the_alternatives_survive_the_fit_file(four_on_four: Takes, tmp_path: Pa
 
 def test_sample_real4x8_on_one_row_of_sensors(shared_data: Path) -> None:
     """An independently made 4/4 glove (bench/rows.py): the median must not cost more than it
-    gains, and both rows stay near what they read since the repair also searches the fist at
-    its strongest field (the glide's rig alone → the median: front row 3.66° → 3.45°, back row
-    4.37° → 4.22°; before that search 4.64° and 5.21°)."""
+    gains, and both rows stay near what they read with the repair's search at the fist's
+    strongest field (the glide's rig alone → the median: front row 3.66° → 3.45°, back row
+    4.37° → 4.22°; without that search 4.64° and 5.21°; see
+    docs/notes/2026-12-22-four-sensors.md)."""
     folder = shared_data / "sample-real4x8"
     median, alone = [], []
     for sensors in ROWS.values():

@@ -60,7 +60,7 @@ def test_the_prior_is_one_sided(example_rig: Rig) -> None:
 
 def test_hyperextended_fingers_are_measured(fitted: tuple[Rig, FitCalibration]) -> None:
     """All MCPs to −30° (PIPs −8°), then the little finger alone to −45°: with the thesis'
-    bounds every such frame was 27–29° off (issue 14)."""
+    bounds (0…90°, 0…110°) every such frame reads 27–29° off (issue 14)."""
     rig, fit = fitted
     sim = simulate(rig, make_motion("hyperextension", 50.0, 8.0), NOISY)
     result = estimate_recording(rig, sim.recording, EstimateOptions(), fit=fit,
@@ -68,7 +68,8 @@ def test_hyperextended_fingers_are_measured(fitted: tuple[Rig, FitCalibration]) 
     angles, truth = result.poses().angles, sim.truth.angles
     err = np.abs(angles - truth)[:, :, [0, 1, 3]]
     # the middle fingers read part of their extension (−18° for −30°); under a 15° Gaussian
-    # ab/adduction prior they traded it for ±20–25° of ab/adduction (3.2° mean, 1.8° now)
+    # ab/adduction prior they trade it for ±20–25° of ab/adduction (3.2° mean; 1.8° under the
+    # neighbours' prior)
     assert np.nanmean(err) < 2.5
     assert np.all(np.nanmin(angles[:, :, 0], axis=0) < -10.0)
     little = rig.magnets_on.index("pinky")
@@ -104,7 +105,8 @@ def test_a_wide_spread_is_not_pulled_in(fitted: tuple[Rig, FitCalibration]) -> N
     prior is as tight as a Gaussian σ 4° near 0°, but past 8° it pulls no harder than the
     one-finger 15°, so the outer fingers' wide spread reads true; the Gaussian of the tight σ
     pulls it in. (On this layout the ring's −14° is weakly seen and is pulled in by either
-    tight prior: −6.5° here, −11.6° under the 15° Gaussian; see the README.)"""
+    tight prior: −6.5° here, −11.6° under the 15° Gaussian; see
+    docs/notes/2026-12-22-estimator-choices.md.)"""
     rig, fit = fitted
     sim = simulate(rig, spread(50.0, 6.0, (22.0, 4.0, -14.0, -26.0)), NOISY)
     truth = sim.truth.angles[:, :, 3]

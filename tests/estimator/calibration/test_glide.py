@@ -104,7 +104,8 @@ def test_cli_fit_with_the_glide(real1: Sample, tmp_path: Path) -> None:
     assert done.returncode == 0, done.stderr
     error = np.abs(read_poses(poses).angles - read_poses(folder / "truth.csv").angles)
     # own 1.24°, shared 0.69° (with the sensors and the MCP centre freed on one finger's
-    # glide, selfcal.ONE_FINGER_GLIDE: own 1.04° → 1.24°, shared 0.82° → 0.69°; README)
+    # glide, selfcal.ONE_FINGER_GLIDE: own 1.04° → 1.24°, shared 0.82° → 0.69°;
+    # docs/notes/2026-12-22-calibration.md)
     assert np.nanmean(error[:, :, [0, 1, 3]]) <= real1.limit(own=1.35, shared=0.85)
     bad = run("calibrate", "fit", folder / "gesture.csv", "--rig", folder / "rig.json",
               "--glide", folder / "gesture.csv", "-o", tmp_path / "bad.json")
@@ -118,7 +119,8 @@ def test_cli_fit_with_the_glide(real1: Sample, tmp_path: Path) -> None:
 def test_four_fingers_on_four_sensors_use_the_glide(four_on_four: Takes) -> None:
     """4/4-still seed 0, the worst glove with the gesture alone: with the glide its fit reads
     the test recording at about half the error, on the fit's own rig (without the median of
-    estimator.consensus). Over seeds 0–9 the mean went 4.71° → 4.33° (README)."""
+    estimator.consensus). Over seeds 0–9 the glide takes the mean from 4.71° to 4.33° (see
+    docs/notes/2026-12-22-four-sensors.md)."""
     takes = four_on_four
     assert takes.fit is not None and takes.glide_fit is not None
     assert takes.glide_fit.extra["glide"]["used"] is True

@@ -24,11 +24,11 @@ def test_refinement_on_the_recording_lowers_the_error(example_rig: Rig) -> None:
     """Four magnets, eight sensors, caliper rigs: the gesture leaves the bone splits open, the
     session's curled fingers and fist pin them down. On a 14 s session a single glove comes
     out up to 1° better or worse at small changes to the search (which re-seed is taken
-    where), so the mean over nine gloves is judged. Three gloves (seeds 1–3, until 2026-12-18)
-    could not tell: they passed 2.41° → 2.26° with re-seed starts given up after 20
-    iterations while the nine went 2.47° → 2.45°; with 10 iterations the nine go
-    2.47° → 2.36° (issue 14's note). bench/pipeline.py 4/8-still (35 s sessions) still gains
-    2.8° → 2.2°."""
+    where), so the mean over nine gloves is judged: three cannot tell (with re-seed starts
+    given up after 20 iterations seeds 1–3 read 2.41° → 2.26° while the nine read
+    2.47° → 2.45°). With today's 10 iterations the nine go 2.47° → 2.36° (see
+    docs/notes/2026-12-22-estimator-choices.md, "Wrong basins"). bench/pipeline.py 4/8-still
+    (35 s sessions) gains 2.8° → 2.2°."""
     rig = two_rows_of_four(example_rig)
     errors: dict[bool, list[float]] = {False: [], True: []}
     for seed in range(1, 10):

@@ -5,7 +5,7 @@ test_simulate_harder), estimates better for it, and holds a tilt too small to te
 The dorsal tilt comes out about 2.5° high: the calibration bundle keeps PIP ≥ 0 (the thesis'
 bounds), so the gesture's straight PIP is estimated a little bent on average and the tilt
 makes up for it (with PIP free below 0 the same fit finds it within 0.6°, but poses come out
-worse: README, Calibration)."""
+worse: docs/notes/2026-12-22-calibration.md, "Magnet tilt")."""
 
 from __future__ import annotations
 
