@@ -2,7 +2,7 @@
 
 A pure numerical library: no network, no database, no user interface. Internally SI units
 (metres, radians, tesla) are used for geometry and fields, and µT for sensor readings; files and
-the command line use mm, degrees and µT (conventions.md).
+the command line use mm, degrees and µT (docs/conventions.md).
 """
 
 __version__ = "0.1.0"

@@ -1,4 +1,4 @@
-"""Finger forward kinematics (conventions.md), vectorised over any leading shape.
+"""Finger forward kinematics (docs/conventions.md), vectorised over any leading shape.
 
 A finger state is x = (θ_MCP, θ_PIP, φ_MCP) in radians; θ_DIP = 2/3 θ_PIP.
 """
@@ -13,7 +13,7 @@ from numpy.typing import ArrayLike, NDArray
 FloatArray = NDArray[np.float64]
 
 DIP_COUPLING = 2.0 / 3.0
-#: Default bounds per state component (rad): θ_MCP, θ_PIP, φ_MCP (conventions.md). Negative
+#: Default bounds per state component (rad): θ_MCP, θ_PIP, φ_MCP (docs/conventions.md). Negative
 #: flexion is hyperextension.
 LOWER_BOUNDS = np.radians([-50.0, -25.0, -35.0])
 UPPER_BOUNDS = np.radians([95.0, 115.0, 35.0])

@@ -1,4 +1,4 @@
-"""The rig: hand dimensions, sensor layout and magnets (formats.md), in SI units.
+"""The rig: hand dimensions, sensor layout and magnets (docs/formats.md), in SI units.
 
 `Rig` is immutable; `load_rig` / `rig_from_dict` validate a rig file once, with messages that
 name the file and key, and `Rig.to_dict` writes it back in the file's units (mm).
@@ -128,7 +128,7 @@ def _mm(metres: float) -> float:
 DEFAULT_RIG_PATH = Path(__file__).parent / "data" / "default_rig.json"
 
 
-#: plausibility bounds (formats.md: never a silent guess): a finger bone is at most 120 mm, a
+#: plausibility bounds (docs/formats.md: never a silent guess): a finger bone is at most 120 mm, a
 #: joint centre or sensor within 300 mm of the bracket, a fingertip magnet at most 30 mm long
 #: and no permanent magnet's remanence above 2 T
 MAX_BONE_MM = 120.0
@@ -138,7 +138,7 @@ MAX_REMANENCE_T = 2.0
 
 
 def default_rig() -> Rig:
-    """The example rig of formats.md: four fingers, four sensors in a row."""
+    """The example rig of docs/formats.md: four fingers, four sensors in a row."""
     return load_rig(DEFAULT_RIG_PATH)
 
 
@@ -162,7 +162,7 @@ def check_finger_mm(mcp_mm: Sequence[float], bones_mm: Sequence[float], key: str
 
 
 def rig_from_dict(data: Any, source: str = "rig") -> Rig:
-    """Validate a rig given as parsed JSON (mm, formats.md) and convert it to SI."""
+    """Validate a rig given as parsed JSON (mm, docs/formats.md) and convert it to SI."""
     if not isinstance(data, dict):
         raise InputError(source, "a rig must be a JSON object")
     hand = data.get("hand", "right")

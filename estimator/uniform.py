@@ -1,6 +1,6 @@
 """The uniform background field (earth and other distant sources) during a recording.
 
-It is the same vector at every sensor of the rigid bracket (conventions.md) and reads as
+It is the same vector at every sensor of the rigid bracket (docs/conventions.md) and reads as
 R_nᵀ b at sensor n. Four ways to know it, chosen per recording:
 
 - 'imu': the fit's world field turned into the hand frame by the recording's quaternions;

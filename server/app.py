@@ -91,7 +91,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @app.middleware("http")
     async def require_credentials(request: Request, call_next: Any) -> Any:
-        """api.md: every /api route but these two answers 401 without credentials, before
+        """docs/api.md: every /api route but these two answers 401 without credentials, before
         any other check (an unknown id or a bad body reveals nothing)."""
         path = request.url.path
         if path.startswith("/api/") and path not in OPEN_ROUTES and not (

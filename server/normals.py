@@ -1,6 +1,6 @@
 """Reference values for finger range of motion, in one place, with their sources.
 
-Sign convention (conventions.md): flexion positive, extension / hyperextension negative, degrees.
+Sign convention (docs/conventions.md): flexion positive, extension / hyperextension negative, degrees.
 
 Sources:
 - AAOS: American Academy of Orthopaedic Surgeons, *Joint Motion: Method of Measuring and

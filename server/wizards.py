@@ -4,7 +4,7 @@
   sensor has seen (the iron fit needs MIN_COVERAGE).
 - gesture: the MCP-90° fitting gesture (rest 2 s, flex, extend, twice); live checks on the rest
   and on how far the readings moved.
-- glide: the tendon-glide exercise (formats.md), stored for the fit.
+- glide: the tendon-glide exercise (docs/formats.md), stored for the fit.
 - check: the hand held still for 2 s; its field against the calibrations (a steel table or a
   phone nearby is reported).
 """

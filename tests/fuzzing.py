@@ -129,7 +129,7 @@ FINGER_NAMES = list(FINGERS)
 
 
 def seed_rig() -> dict[str, Any]:
-    """The example rig of formats.md as parsed JSON."""
+    """The example rig of docs/formats.md as parsed JSON."""
     data: dict[str, Any] = json.loads(DEFAULT_RIG_PATH.read_text(encoding="utf-8"))
     return data
 

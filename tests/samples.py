@@ -1,7 +1,7 @@
 """Self-made counterparts of ../shared/data's sample folders, written at test time.
 
 A fresh clone has no ../shared, so every test on a shared sample also runs on a folder of the
-same files (formats.md) that the tests make here: `make_ideal4` like sample-ideal4 (four
+same files (docs/formats.md) that the tests make here: `make_ideal4` like sample-ideal4 (four
 magnets, four sensors, the exact default rig, no noise), its readings computed by magpylib so
 that they come from another implementation of the physics, as the shared sample's do;
 `make_real1` like sample-real1 (the index magnet, four sensors, a simulated glove with noise,
@@ -53,7 +53,7 @@ class Sample:
 def magpylib_readings(rig: Rig, states: ArrayLike) -> FloatArray:
     """Readings (F, N, 3) µT in each sensor's axes of the rig's magnets at states (F, K, 3) rad
     (θ_MCP, θ_PIP, φ_MCP per magnet finger, in magnets_on order), computed with magpylib and
-    the kinematics of conventions.md written out afresh: no code of the estimator's physics."""
+    the kinematics of docs/conventions.md written out afresh: no code of the estimator's physics."""
     x = np.asarray(states, dtype=float)
     fingers = [rig.fingers[f] for f in rig.magnets_on]
     if x.ndim != 3 or x.shape[1:] != (len(fingers), 3):

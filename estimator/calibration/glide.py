@@ -1,4 +1,4 @@
-"""The tendon-glide recording (formats.md): where its held poses are, and which pose each is.
+"""The tendon-glide recording (docs/formats.md): where its held poses are, and which pose each is.
 
 The exercise holds straight → hook fist → straight → full fist → straight → tabletop →
 straight, twice. A hold is a stretch of at least HOLD_MIN_S where every sensor's readings stay

@@ -1,4 +1,4 @@
-"""Iron calibration files (formats.md) and their application to raw readings."""
+"""Iron calibration files (docs/formats.md) and their application to raw readings."""
 
 from __future__ import annotations
 

@@ -11,7 +11,7 @@ ellipsoid around its hard-iron offset; calibration maps it back onto a sphere. T
   offset is comparable to the field, which matters for magnet fields ten times the earth's).
 
 All sensors are equalised to one common field magnitude (the mean of their own fits); the overall
-gain common to all sensors is left to the fitting gesture (conventions.md).
+gain common to all sensors is left to the fitting gesture (docs/conventions.md).
 """
 
 from __future__ import annotations

@@ -25,7 +25,7 @@ from estimator.uniform import BACKGROUND_MODES
 def add_parser(sub: Any) -> None:
     p = sub.add_parser("estimate", help="estimate joint angles from a recording",
                        description="Estimate finger joint angles (degrees) from raw readings.")
-    p.add_argument("recording", help="recording CSV (formats.md)")
+    p.add_argument("recording", help="recording CSV (docs/formats.md)")
     p.add_argument("--rig", required=True, help="rig JSON: hand dimensions, sensors, magnets")
     p.add_argument("--iron", help="iron calibration JSON (maghand calibrate iron)")
     p.add_argument("--fit", help="fit calibration JSON (maghand calibrate fit)")

@@ -25,9 +25,9 @@ LONGEST_DEFAULT_S = 71.0  # the longest motion's own duration (thesis)
 
 def add_parser(sub: Any) -> None:
     p = sub.add_parser("simulate", help="simulate a recording from a rig and a motion",
-                       description="Write a synthetic recording (formats.md) and, beside it, "
+                       description="Write a synthetic recording (docs/formats.md) and, beside it, "
                        "the true poses. The rig is taken as the true hand.")
-    p.add_argument("--rig", help="rig JSON (default: the example rig of formats.md)")
+    p.add_argument("--rig", help="rig JSON (default: the example rig of docs/formats.md)")
     p.add_argument("--motion", choices=sorted(MOTIONS), default="individual")
     p.add_argument("--duration", type=float, help="seconds (default: the motion's own)")
     p.add_argument("--rate", type=float, default=50.0, help="frames per second (default 50)")

@@ -1,4 +1,4 @@
-"""Readers and writers of the project's files (formats.md). Readers validate and name the
+"""Readers and writers of the project's files (docs/formats.md). Readers validate and name the
 file, line and column of what is wrong."""
 
 from estimator.io.poses import Poses, read_poses, write_poses

@@ -174,7 +174,7 @@ def gesture(rate: float, duration: float | None = None) -> Motion:
     return Motion(t, x)
 
 
-#: The tendon-glide poses (θ_MCP, θ_PIP degrees): hook fist, full fist, tabletop (formats.md).
+#: The tendon-glide poses (θ_MCP, θ_PIP degrees): hook fist, full fist, tabletop (docs/formats.md).
 GLIDE_POSES_DEG: tuple[tuple[float, float], ...] = ((0.0, 90.0), (85.0, 100.0), (90.0, 0.0))
 
 

@@ -1,6 +1,6 @@
 """The glove simulator: what each magnetometer of a rig would report for a motion.
 
-Physics as in conventions.md: b_raw = W_n · R_nᵀ · (Σ_k B_k(s_n) + B_earth,H) + h_n + noise,
+Physics as in docs/conventions.md: b_raw = W_n · R_nᵀ · (Σ_k B_k(s_n) + B_earth,H) + h_n + noise,
 quantised and clipped at the sensor's range. The input rig is the true hand; a caliper-
 measured rig (with errors) is produced beside it for the estimator to use.
 """

@@ -1,5 +1,5 @@
 """Dependencies as Annotated aliases: the database session, the caller, the app's parts, and
-the access rules of api.md (404 for what the caller may not see, 403 for what it may not change)."""
+the access rules of docs/api.md (404 for what the caller may not see, 403 for what it may not change)."""
 
 from __future__ import annotations
 

@@ -65,7 +65,7 @@ def get_patient(patient_id: str, user: UserDep, db: DbDep) -> PatientDetail:
 @router.put("/{patient_id}/rig", response_model=ProfileRead)
 def put_rig(patient_id: str, user: UserDep, db: DbDep,
             rig: dict[str, Any] = Body(...)) -> models.HandProfile:  # noqa: B008
-    """Caliper hand-dimension entry (formats.md's rig). Each entry is a new version; the
+    """Caliper hand-dimension entry (docs/formats.md's rig). Each entry is a new version; the
     earlier ones stay (calibrations and sessions keep pointing at the one they used)."""
     patient = changeable_patient(db, user, patient_id)
     checked, problems = check_rig(rig)

@@ -1,4 +1,4 @@
-"""WS /api/sessions/{id}/stream: live poses (api.md's messages) to any number of viewers."""
+"""WS /api/sessions/{id}/stream: live poses (docs/api.md's messages) to any number of viewers."""
 
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ router = APIRouter(tags=["sessions"])
 @router.websocket("/api/sessions/{session_id}/stream")
 async def stream(websocket: WebSocket, session_id: str, token: str | None = None) -> None:
     """Auth by `?token=` (a user or share token) or an Authorization header. A refused
-    handshake gets an HTTP answer with api.md's status (401 bad or expired token, 404 no such
+    handshake gets an HTTP answer with docs/api.md's status (401 bad or expired token, 404 no such
     session) and a JSON `detail`. A share viewer is closed (code 4401) when its share is
     revoked or expires. A viewer may send `{"ack": seq}` now and then, the last pose it has
     shown; it then gets no new pose while fanout.IN_FLIGHT sent are unacknowledged (the poses

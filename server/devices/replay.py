@@ -1,4 +1,4 @@
-"""Replay of a recording CSV (formats.md) at real-time speed, or faster."""
+"""Replay of a recording CSV (docs/formats.md) at real-time speed, or faster."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """BVH export: the estimated hand as a skeleton animation (Blender, MotionBuilder, ...).
 
-Coordinates are the hand frame H of conventions.md (+x distal, +z dorsal, +y = z × x) in
+Coordinates are the hand frame H of docs/conventions.md (+x distal, +z dorsal, +y = z × x) in
 millimetres. The root `hand` is the bracket at H's origin; each finger is a chain
 `<finger>_mcp` → `<finger>_pip` → `<finger>_dip` → End Site (the fingertip point T). A joint's
 OFFSET is its position in its parent's frame: the MCP centre of the rig, then the bone lengths

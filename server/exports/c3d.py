@@ -1,7 +1,7 @@
 """C3D export: the estimated joint centres and fingertips as 3D point markers (mm).
 
 Points `<FINGER>_MCP`, `_PIP`, `_DIP`, `_TIP` per estimated finger (e.g. `INDEX_MCP`,
-`INDEX_TIP`), positions in the hand frame H (conventions.md), frame rate 1 / median frame
+`INDEX_TIP`), positions in the hand frame H (docs/conventions.md), frame rate 1 / median frame
 interval. The positions are computed from the angles, not measured, so a valid point carries
 residual 0; a finger not estimated in a frame has residual −1 (C3D's mark for invalid); the
 position of an invalid point means nothing (the c3d writer leaves the last one written).

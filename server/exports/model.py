@@ -25,7 +25,7 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 STATUSES = STATUS_NAMES
 SOURCE = "session data"
-#: The sign convention of every angle we export (conventions.md), stated in files and reports.
+#: The sign convention of every angle we export (docs/conventions.md), stated in files and reports.
 SIGN_CONVENTION = ("flexion positive, extension (hyperextension) negative; ab/adduction "
                    "positive towards the hand frame's +y (radial side of a right hand)")
 
@@ -143,7 +143,7 @@ def joint_positions_mm(rig: Rig, fingers: Sequence[str], angles: FloatArray) -> 
     angles (F, K, 4) degrees in the pose columns' order; returns (F, K, 4, 3); the joints past
     the (fixed) MCP are NaN where an angle is NaN. Uses the DIP column as given (the estimator
     writes θ_DIP = 2/3 θ_PIP), with estimator.kinematics' bone directions
-    d_i = R_z(φ) R_y(Θ_i) e_x (conventions.md).
+    d_i = R_z(φ) R_y(Θ_i) e_x (docs/conventions.md).
     """
     rad = np.radians(np.asarray(angles, dtype=float))
     mcp = np.array([rig.fingers[f].mcp for f in fingers]) * 1000.0  # (K, 3)

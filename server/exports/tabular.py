@@ -1,6 +1,6 @@
 """CSV and JSON exports of a session's poses, optionally with the raw readings.
 
-The CSV is the pose file of formats.md (written by the estimator's own table writer), with the
+The CSV is the pose file of docs/formats.md (written by the estimator's own table writer), with the
 recording's columns appended when asked for; the JSON form is documented in docs/exports.md.
 """
 
@@ -49,7 +49,7 @@ def _table(data: SessionData, raw: bool) -> tuple[list[str], FloatArray, list[in
 
 
 def to_csv(data: SessionData, raw: bool = False) -> str:
-    """The pose file of formats.md (`t,index_mcp,...`, empty cells for frames not estimated);
+    """The pose file of docs/formats.md (`t,index_mcp,...`, empty cells for frames not estimated);
     raw=True appends the raw reading columns `<id>_x,<id>_y,<id>_z` (µT) and qw..qz if present."""
     header, values, digits = _table(data, raw)
     out = io.StringIO()

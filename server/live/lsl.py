@@ -1,7 +1,7 @@
 """A Lab Streaming Layer outlet per live session (optional extra `lsl`: pylsl).
 
 Research setups record MagHand's poses next to EEG, EMG or motion capture (e.g. in LabRecorder).
-Each pose message of a session (api.md "Live stream messages") becomes one sample of the stream
+Each pose message of a session (docs/api.md "Live stream messages") becomes one sample of the stream
 `MagHand <recording id>`, type "MoCap": one float32 channel per finger and joint in the pose
 file's column order (`index_mcp`, `index_pip`, ...), degrees, NaN for a failed frame. Event
 messages (no "seq") are not samples. Sample times are the device clock ("t") moved onto

@@ -54,7 +54,7 @@ class Estimator(Protocol):
 
 
 def pose_message(seq: int, fingers: list[str], pose: PoseLike) -> dict[str, Any]:
-    """api.md's live message."""
+    """docs/api.md's live message."""
     failed = pose.status == "failed"
     out: dict[str, Any] = {"seq": seq, "t": round(float(pose.t), 4), "status": pose.status,
                            "residual_uT": None if failed or not math.isfinite(pose.residual_ut)

@@ -132,7 +132,7 @@ class RawFrame(Base):
 
 
 class Calibration(Base):
-    """An iron, fit or tendon-glide calibration of a patient: the file content (formats.md) in
+    """An iron, fit or tendon-glide calibration of a patient: the file content (docs/formats.md) in
     `data`, its quality, and the recording it came from."""
 
     __tablename__ = "calibrations"

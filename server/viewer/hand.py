@@ -3,7 +3,7 @@
 Each finger is a chain of three frames: MCP at the rig's joint centre rotated by
 R_z(φ_MCP) R_y(θ_MCP), then PIP at (l1, 0, 0) of it rotated by R_y(θ_PIP), then DIP at
 (l2, 0, 0) rotated by R_y(θ_DIP): the composition is estimator.kinematics' bone direction
-d_i = R_z(φ) R_y(Θ_i) e_x (conventions.md), so a bone's segment lies along its frame's +x.
+d_i = R_z(φ) R_y(Θ_i) e_x (docs/conventions.md), so a bone's segment lies along its frame's +x.
 The rig has no thumb: it is drawn static beside the index (radial side).
 """
 
@@ -112,7 +112,7 @@ def thumb_quaternion(side: float) -> FloatArray:
 
 
 def angles_of(message: dict[str, object], finger: str) -> FloatArray | None:
-    """(4,) degrees of `finger` in a live pose message (api.md), or None when it has none."""
+    """(4,) degrees of `finger` in a live pose message (docs/api.md), or None when it has none."""
     fingers = message.get("fingers")
     if not isinstance(fingers, dict):
         return None

@@ -70,7 +70,7 @@ def test_bones_keep_their_lengths() -> None:
 
 
 def test_bounds_and_full_angles() -> None:
-    # conventions.md: hyperextension is negative flexion
+    # docs/conventions.md: hyperextension is negative flexion
     np.testing.assert_allclose(np.degrees(LOWER_BOUNDS), [-50, -25, -35])
     np.testing.assert_allclose(np.degrees(UPPER_BOUNDS), [95, 115, 35])
     np.testing.assert_allclose(np.degrees(THESIS_LOWER), [0, 0, -30])

@@ -19,7 +19,7 @@ HARDER = SimulationOptions(dip_ratio_error=0.12, magnet_tilt_deg=5.0, sensor_rot
 
 
 def _direction(theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
-    """conventions.md: d = R_z(φ) R_y(Θ) e_x."""
+    """docs/conventions.md: d = R_z(φ) R_y(Θ) e_x."""
     return np.stack([np.cos(phi) * np.cos(theta), np.sin(phi) * np.cos(theta), -np.sin(theta)], -1)
 
 

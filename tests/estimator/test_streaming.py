@@ -96,7 +96,7 @@ def test_frames_fed_one_by_one_give_the_offline_filter(glove: Glove,
     # a few 1e-3 ° at a sensitive frame (seen: 0.002° at one frame of 600)
     np.testing.assert_allclose(angles(live), batch.poses().angles, atol=1e-2)
     # the offline estimate marks frames the model does not fit (here, with the static background
-    # of a turning hand, many) MISFIT; a live frame keeps api.md's converged or bounded
+    # of a turning hand, many) MISFIT; a live frame keeps docs/api.md's converged or bounded
     for pose, status in zip(live, batch.status, strict=True):
         if status == FrameStatus.MISFIT:
             assert pose.status in ("converged", "bounded")

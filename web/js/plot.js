@@ -156,7 +156,7 @@ export class FingerPlots {
       this.plots[f] = new LinePlot(c, ["mcp", "pip"], { title: f });
     }
   }
-  /** One api.md stream message with `seq` and `fingers`. */
+  /** One docs/api.md stream message with `seq` and `fingers`. */
   push(msg) {
     for (const [f, plot] of Object.entries(this.plots)) plot.push(msg.t, (msg.fingers || {})[f] || {});
   }

@@ -48,7 +48,7 @@ function fingerSet(name, finger) {
     h("div", {}, BONES.map((b, i) => num(`fingers.${name}.bones_mm[${i}]`, f.bones_mm[i], `${name} ${b} (mm)`))));
 }
 
-/** The rig the form describes (formats.md); extra sensor keys (rotation, range) are kept. */
+/** The rig the form describes (docs/formats.md); extra sensor keys (rotation, range) are kept. */
 function collect(form, base, hand) {
   const v = (path) => { const e = form.querySelector(`[data-path="${path}"]`); return e.value === "" ? NaN : Number(e.value); };
   const fingers = {};

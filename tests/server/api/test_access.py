@@ -1,4 +1,4 @@
-"""Who may see and change what (api.md): roles, 404 for the invisible, 403 for the read-only,
+"""Who may see and change what (docs/api.md): roles, 404 for the invisible, 403 for the read-only,
 401 without a token, share links (one session, read-only, expiring, revocable), login limit."""
 
 from __future__ import annotations

@@ -42,7 +42,7 @@ KnownPeers = {127.0.0.1}
 level = -2
 """
 FINGERS = ["index", "ring"]
-#: the pose file's column names for FINGERS (formats.md), written out
+#: the pose file's column names for FINGERS (docs/formats.md), written out
 LABELS = ["index_mcp", "index_pip", "index_dip", "index_abd",
           "ring_mcp", "ring_pip", "ring_dip", "ring_abd"]
 FAILED_SEQ = 3
@@ -55,7 +55,7 @@ def angle(seq: int, finger: int, joint: int) -> float:
 
 
 def pose_messages(n: int) -> list[dict[str, Any]]:
-    """api.md live messages at 120 Hz device time; frame FAILED_SEQ failed; one event between."""
+    """docs/api.md live messages at 120 Hz device time; frame FAILED_SEQ failed; one event between."""
     out: list[dict[str, Any]] = []
     for seq in range(n):
         failed = seq == FAILED_SEQ
