@@ -21,8 +21,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench.common import FOUR, rig_with
+from estimator.frontend import measurements
 from estimator.model import compiled_model, geometry
-from estimator.pipeline import measurements
 from estimator.simulate import SimulationOptions, make_motion, simulate
 from estimator.simulate.motions import Motion
 from estimator.solver import EstimateOptions, estimate_sequence

@@ -5,41 +5,27 @@ The entry point shared by the command line and the server.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
 
 from estimator import _core
 from estimator.calibration import refine as rig_refinement
-from estimator.calibration.gesture import FitCalibration, apply_fit_to_rig, background_readings
-from estimator.calibration.iron import IronCalibration, apply_iron
+from estimator.calibration.gesture import FitCalibration
+from estimator.calibration.iron import IronCalibration
 from estimator.consensus import consensus
+from estimator.frontend import BackgroundChoice, BackgroundMode, front_end
 from estimator.io.recording import Recording
 from estimator.misfit import misfit
-from estimator.model import (
-    Geometry,
-    compiled_model,
-    geometry,
-    predict_readings,
-    thesis_bounded,
-    uniform_basis,
-)
+from estimator.model import Geometry, compiled_model, thesis_bounded, uniform_basis
 from estimator.rig import Rig
 from estimator.solver import EstimateOptions, EstimateResult, estimate_sequence
 from estimator.solver.noise import estimate_noise
 from estimator.solver.result import FrameStatus
-from estimator.solver.rows import READING, UNUSED, row_kinds
 from estimator.solver.sequence import Progress
 from estimator.timing import stage
-from estimator.uniform import (
-    BackgroundMode,
-    complement,
-    fit_field,
-    resolve_mode,
-    smooth_field,
-)
+from estimator.uniform import complement, fit_field, smooth_field
 
 FloatArray = NDArray[np.float64]
 #: In 'auto' without an IMU, the estimated field replaces the rest background only when the
@@ -49,136 +35,18 @@ TURNING_RESIDUAL_RATIO = 2.0
 FLOOR_FRAMES = 200
 
 
-@dataclass(frozen=True)
-class Measurements:
-    """Calibrated readings y (F, N, 3) µT in sensor axes, and which are usable (F, N, 3);
-    y is 0 where not usable. clipped (F, N, 3): +1 or −1 where an axis is not usable because
-    it saturated: the field there is at least (or at most) `bound` (F, N, 3) µT; else 0."""
-
-    y: FloatArray
-    usable: NDArray[np.bool_]
-    clipped: NDArray[np.int8] | None = None
-    bound: FloatArray | None = None
-
-    def for_solver(self) -> tuple[FloatArray, NDArray[np.uint8]]:
-        """y and the solver's mask (F, 3N) with the clipped axes as bounds
-        (estimator.solver.rows)."""
-        n = self.y.shape[0]
-        if self.clipped is None or self.bound is None:
-            return self.y.reshape(n, -1), self.usable.reshape(n, -1).astype(np.uint8)
-        y = np.where(self.clipped != 0, self.bound, self.y)
-        return y.reshape(n, -1), row_kinds(self.usable, self.clipped).reshape(n, -1)
-
-
-def range_limits(rig: Rig, sensor_ids: Sequence[str]) -> FloatArray:
-    """Each named sensor's range_uT (N,), inf where the rig gives none."""
-    ranges = [rig.sensors[rig.sensor_index(s)].range_ut for s in sensor_ids]
-    return np.array([np.inf if r is None else r for r in ranges], dtype=float)
-
-
-def usable_raw(raw: FloatArray, limits: FloatArray) -> NDArray[np.bool_]:
-    """Present and not saturated: raw (F, N, 3) µT, limits (N,) µT → (F, N, 3)."""
-    ok: NDArray[np.bool_] = np.isfinite(raw) & (np.abs(np.nan_to_num(raw, nan=0.0))
-                                                < limits[:, None])
-    return ok
-
-
-def clipped_raw(raw: FloatArray, limits: FloatArray) -> NDArray[np.int8]:
-    """+1 or −1 where a raw axis (F, N, 3) is at or past its sensor's range (N,) µT: the field
-    there is at least (at most) the reading; else 0."""
-    value = np.nan_to_num(raw, nan=0.0)
-    over = np.isfinite(raw) & (np.abs(value) >= limits[:, None])
-    return (np.sign(value) * over).astype(np.int8)
-
-
-def usable_readings(rig: Rig, rec: Recording, sensor_ids: list[str]) -> NDArray[np.bool_]:
-    """Present and not saturated (|value| below the sensor's range_uT)."""
-    idx = [rec.sensor_ids.index(s) for s in sensor_ids]
-    return usable_raw(rec.raw[:, idx], range_limits(rig, sensor_ids))
-
-
-@dataclass(frozen=True)
-class Corrections:
-    """The per-frame steps from raw readings to what the solver compares with its model,
-    prepared once for a geometry (shared by the batch `measurements` and the streaming
-    estimator): saturation limits (N,) µT, the iron calibration, and the field (N, 3) µT in
-    sensor axes of the magnet-wearing fingers that are not estimated (held open)."""
-
-    sensor_ids: list[str]
-    limits: FloatArray
-    iron: IronCalibration | None
-    others: FloatArray | None
-
-    def apply(self, raw: FloatArray, background: FloatArray | None = None) -> Measurements:
-        """Raw readings (F, N, 3) µT of `sensor_ids`, NaN = none → calibrated readings minus
-        the background (F, N, 3) or (N, 3) µT when given, minus the other fingers' field."""
-        usable = usable_raw(raw, self.limits)
-        clipped = clipped_raw(raw, self.limits)
-        if self.iron is not None:
-            y, usable, clipped = apply_iron(raw, usable, self.sensor_ids, self.iron, clipped)
-        else:
-            y = np.where(usable | (clipped != 0), raw, 0.0)
-        if background is not None:
-            y = y - background
-        if self.others is not None:
-            y = y - self.others
-        return Measurements(np.where(usable, y, 0.0), usable, clipped,
-                            np.where(clipped != 0, y, 0.0))
-
-
-def corrections(rig: Rig, geom: Geometry, iron: IronCalibration | None = None,
-                model: str = "cylinder") -> Corrections:
-    """The Corrections of the geometry's sensors on this rig."""
-    sensors = list(geom.sensor_ids)
-    others = [f for f in rig.magnets_on if f not in geom.fingers]
-    field = None
-    if others:
-        fixed = geometry(rig, others, sensors)
-        field = predict_readings(fixed, np.zeros((len(others), 3)),
-                                 "dipole" if model == "dipole" else "cylinder")
-    return Corrections(sensors, range_limits(rig, sensors), iron, field)
-
-
-def measurements(rig: Rig, rec: Recording, geom: Geometry,
-                 iron: IronCalibration | None = None, model: str = "cylinder",
-                 background: FloatArray | None = None) -> Measurements:
-    """What the solver compares with its model: calibrated readings, minus the background
-    field (F, N, 3) µT in sensor axes when given, minus the field of magnet-wearing fingers
-    that are not estimated (held at the open-hand pose)."""
-    idx = [rec.sensor_ids.index(s) for s in geom.sensor_ids]
-    return corrections(rig, geom, iron, model).apply(rec.raw[:, idx], background)
-
-
-def sensor_scale(fit: FitCalibration | None, geom: Geometry) -> FloatArray | None:
-    """The thesis' per-sensor, per-axis factors (3N,) of a fit that has them, else None."""
-    if fit is None or not fit.sensor_scale:
-        return None
-    return np.concatenate([fit.sensor_scale.get(s, np.ones(3)) for s in geom.sensor_ids])
-
-
-def scaled_for_solver(meas: Measurements, scale: FloatArray | None
-                      ) -> tuple[FloatArray, FloatArray, NDArray[np.uint8]]:
-    """y (F, 3N), y with the clipped axes' bounds and the solver's mask (Measurements.
-    for_solver), times the thesis' per-axis factors (3N,) when given (a clipped axis whose
-    factor is not positive is left out)."""
-    n = meas.y.shape[0]
-    y = meas.y.reshape(n, -1)
-    solver_y, kinds = meas.for_solver()
-    if scale is not None:
-        y, solver_y = y * scale, solver_y * scale
-        kinds = np.where((kinds > READING) & (scale <= 0), UNUSED, kinds).astype(np.uint8)
-    return y, solver_y, kinds
-
-
 def estimate_recording(rig: Rig, rec: Recording, options: EstimateOptions,
                        fingers: list[str] | None = None, sensors: list[str] | None = None,
                        iron: IronCalibration | None = None, fit: FitCalibration | None = None,
                        progress: Progress | None = None,
-                       background: BackgroundMode = "auto",
+                       background: BackgroundChoice = "auto",
                        refine: bool = True) -> EstimateResult:
     """Poses of the chosen fingers (default all magnet-wearing) from the chosen sensors; with a
-    fit, on the fitted rig. The uniform background field is handled as `background` says
-    (estimator.uniform); the result's `background` and `message` tell which and why. With
+    fit, on the fitted rig. Readings become the solver's input through the front end shared
+    with the live path (estimator.frontend: corrections, background, noise level); the
+    uniform background field is handled as `background` says (estimator.frontend.
+    resolve_background, estimator.uniform); the result's `background` and `message` tell
+    which and why. With
     `refine`, where it applies (estimator.calibration.refine), the rig is refined on this
     recording and the result's `refined` says so. A fit with alternative rigs (four fingers
     on four sensors) is estimated on each, and the poses are their median
@@ -199,28 +67,18 @@ def estimate_recording(rig: Rig, rec: Recording, options: EstimateOptions,
 def _estimate_on(rig: Rig, rec: Recording, options: EstimateOptions, fingers: list[str] | None,
                  sensors: list[str] | None, iron: IronCalibration | None,
                  fit: FitCalibration | None, progress: Progress | None,
-                 background: BackgroundMode, refine: bool
+                 background: BackgroundChoice, refine: bool
                  ) -> tuple[EstimateResult, _core.Model, FloatArray, NDArray[np.bool_]]:
     """estimate_recording on one rig, before its misfit judgement: the result, and the model,
     calibrated readings (F, 3N) and usable mask (F, 3N) it is judged on."""
-    if fit is not None:
-        rig = apply_fit_to_rig(rig, fit)
-    geom = geometry(rig, fingers, sensors)
-    if fit is None:
-        # uncalibrated (no gain, no background, caliper rig), the model misfits and the solver
-        # runs to the bounds: hyperextension is measured on a fitted rig only (the server's
-        # uncalibrated simulated glove read its PIP at −25°)
-        geom = thesis_bounded(geom)
-    mode, reason = resolve_mode(background, geom, rec, fit)
-    removed = None
-    if fit is not None:
-        removed = background_readings(geom, rec, fit, use_imu=mode == "imu")
+    front = front_end(rig, options, fingers, sensors, iron, fit, background,
+                      quaternions=rec.quaternions is not None, live=False)
+    geom, model, mode, reason = front.geometry, front.model, front.background, front.message
+    options = replace(options, noise_ut=front.noise_ut)
     with stage("calibrations applied"):
-        meas = measurements(rig, rec, geom, iron, options.model, removed)
-    model = compiled_model(geom, options.model)
+        readings = front.recording(rec)
     n = rec.n_frames
-    y, solver_y, kinds = scaled_for_solver(meas, sensor_scale(fit, geom))
-    mask = meas.usable.reshape(n, -1)
+    y, solver_y, kinds, mask = readings.y, readings.solver_y, readings.kinds, readings.mask
     compare = background == "auto"
     refining = refine and rig_refinement.applies(geom, fit)
     passes = (3 if compare else 2) if mode == "estimated" else 1
@@ -268,16 +126,18 @@ def _with_estimated_field(geom: Geometry, model: _core.Model, t: FloatArray, y: 
                           with_bounds: tuple[FloatArray, NDArray[np.uint8]] | None = None
                           ) -> tuple[EstimateResult, BackgroundMode, str]:
     """Estimate with the uniform field estimated; with `compare`, keep the static background
-    (the fit's, or none) unless it leaves TURNING_RESIDUAL_RATIO times the residual. A still
-    hand's rest background is known better than a field estimated along with the poses, which
-    also soaks up calibration errors. The static pass runs first: when its residual is already
-    below that ratio times what noise alone leaves with the field estimated, or times what a
-    field fitted to each frame leaves on a sample of frames (_field_floor), the other two
-    passes cannot win and are skipped. with_bounds: y and the solver's mask with the clipped
-    axes as bounds (Measurements.for_solver) for the static pass; the estimated field's
+    (the fit's: 'static'; without a fit nothing is removed: 'none') unless it leaves
+    TURNING_RESIDUAL_RATIO times the residual. A still hand's rest background is known better
+    than a field estimated along with the poses, which also soaks up calibration errors. The
+    static pass runs first: when its residual is already below that ratio times what noise
+    alone leaves with the field estimated, or times what a field fitted to each frame leaves on
+    a sample of frames (_field_floor), the other two passes cannot win and are skipped.
+    with_bounds: y and the solver's mask with the clipped axes as bounds
+    (estimator.frontend.Measurements.for_solver) for the static pass; the estimated field's
     passes use readings only."""
     fingers = list(geom.fingers)
     kept = "the fit's rest background" if fit else "no background removed"
+    kept_mode: BackgroundMode = "static" if fit else "none"  # the mode of the static pass
     static = None
     r_static = np.inf
     if compare:
@@ -291,13 +151,13 @@ def _with_estimated_field(geom: Geometry, model: _core.Model, t: FloatArray, y: 
         if r_static <= TURNING_RESIDUAL_RATIO * floor:
             if progress is not None:
                 progress(2 * len(t))  # the skipped passes' share
-            return static, "static", (f"no IMU; the hand kept still: {kept} leaves "
+            return static, kept_mode, (f"no IMU; the hand kept still: {kept} leaves "
                                       f"{r_static:.2f} µT, near the noise ({sigma:.2f} µT)")
         r_best = _field_floor(geom, y, mask, static, options)
         if r_static <= TURNING_RESIDUAL_RATIO * r_best:
             if progress is not None:
                 progress(2 * len(t))  # the skipped passes' share
-            return static, "static", (f"no IMU; the hand kept still: {kept} explains the "
+            return static, kept_mode, (f"no IMU; the hand kept still: {kept} explains the "
                                       f"readings as well as an estimated field could "
                                       f"({r_static:.2f} against at least {r_best:.2f} µT)")
     # a uniform field estimated along with the poses and hyperextension near straight are
@@ -326,7 +186,7 @@ def _with_estimated_field(geom: Geometry, model: _core.Model, t: FloatArray, y: 
                                         f"against {r_static:.2f} µT with the rest background)")
     if progress is not None:
         progress(len(t))  # the kept static pass stands for the last one
-    return static, "static", (f"no IMU; the hand kept still: {kept} explains the readings as "
+    return static, kept_mode, (f"no IMU; the hand kept still: {kept} explains the readings as "
                               f"well as an estimated field ({r_static:.2f} against "
                               f"{r_est:.2f} µT)")
 

@@ -1,9 +1,10 @@
-"""Live estimation: one frame in, one pose out, with the offline pipeline's pieces.
+"""Live estimation: one frame in, one pose out, through the offline path's front end.
 
-`StreamingEstimator` applies per frame what `estimator.pipeline.estimate_recording` applies to
-a whole recording: sensor selection and the saturation mask, the iron calibration, the fit's
-corrected rig and (thesis fits) scale factors, the background field, the field of
-magnet-wearing fingers that are not estimated; then one step of the compiled causal filter
+`StreamingEstimator` turns each frame into the solver's input with the front end that
+`estimator.pipeline.estimate_recording` applies to a whole recording (estimator.frontend:
+sensor selection and the saturation mask, the iron calibration, the fit's corrected rig and
+(thesis fits) scale factors, the background field, the field of magnet-wearing fingers that
+are not estimated); then one step of the compiled causal filter
 (prior 'filter': motion prior, ab/adduction pose prior, re-seeding from fresh starts when the
 χ² test suspects a wrong basin), and the look-back (estimator.solver.lookback): when the last
 0.3 s fit badly, other branches are tracked over them and a clearly better one is taken, the
@@ -15,19 +16,18 @@ to a few hundredths of a degree. One deliberate difference: after a re-seed atte
 found nothing, RESEED_COOLDOWN_S make no other attempt (latency; see there).
 
 What it cannot do live: the RTS smoother and the repair's look ahead ('smoother' runs as
-'filter'), the
-background field estimated along with the poses over a recording ('estimated'), and the rig
-refinement on the recording; those stay with the offline re-estimate.
+'filter'), the background field estimated along with the poses over a recording
+('estimated'), and the rig refinement on the recording; those stay with the offline
+re-estimate. Where the fit has a rig refined on the tendon glide, the live estimator runs on
+that one (FitCalibration.for_live, estimator.calibration.live_rig says why).
 
-Background modes: 'imu' turns the fit's world field into the hand frame with each frame's
-quaternion (a frame without one gets the fit's rest background); 'static' removes the fit's
-rest background; 'none' removes nothing; 'auto' is 'imu' when the fit has a world field, else
-'static' with a fit, else 'none'.
+Background modes: as estimator.frontend.resolve_background gives them ('auto', 'imu',
+'static', 'none'; 'none' without a fit).
 
-Noise σ, in this order: the `noise_ut` argument; the options' noise_ut; the fit's 'noise_uT'
-(the gesture's readings: same glove, same sensors); else estimated from the calibrated
-readings of the first NOISE_FRAMES frames (estimator.solver.noise, as the offline path
-estimates it from the whole recording). Until MIN_NOISE_FRAMES frames are in, the filter
+Noise σ, in this order: the `noise_ut` argument; then as estimator.frontend.known_noise
+gives it live (the options' noise_ut, the fit's 'noise_uT'); else estimated from the
+calibrated readings of the first NOISE_FRAMES frames (estimator.solver.noise, as the offline
+path estimates it from the whole recording). Until MIN_NOISE_FRAMES frames are in, the filter
 weighs readings with PROVISIONAL_NOISE_UT; then with the estimate so far, fixed once
 NOISE_FRAMES frames are in.
 """
@@ -36,19 +36,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 from estimator import _core
-from estimator.calibration.gesture import FitCalibration, apply_fit_to_rig, background_readings
+from estimator.calibration.gesture import FitCalibration
 from estimator.calibration.iron import IronCalibration
 from estimator.errors import InputError
-from estimator.io.recording import Recording
+from estimator.frontend import BackgroundMode, LiveBackground, front_end
 from estimator.kinematics import full_angles
-from estimator.model import Geometry, compiled_model, geometry, thesis_bounded
-from estimator.pipeline import corrections, scaled_for_solver, sensor_scale
+from estimator.model import Geometry
 from estimator.rig import Rig
 from estimator.solver.lookback import LookBack
 from estimator.solver.noise import estimate_noise
@@ -59,8 +57,6 @@ from estimator.solver.sequence import make_tracker
 from estimator.threads import serial
 
 FloatArray = NDArray[np.float64]
-LiveBackground = Literal["auto", "imu", "static", "none"]
-LIVE_BACKGROUNDS: tuple[LiveBackground, ...] = ("auto", "imu", "static", "none")
 #: Frames whose readings give the noise level when neither the caller nor the fit gives it
 #: (1 s at 50 Hz), the fewest that give a provisional estimate, and the σ (µT) used before.
 NOISE_FRAMES = 50
@@ -111,25 +107,15 @@ class StreamingEstimator:
         used = _used_sensors(rig, sensor_ids)
         self._device_ids = list(sensor_ids)
         self._index = np.array([sensor_ids.index(s) for s in used], dtype=np.intp)
-        if fit is not None:
-            fit = fit.for_live()  # the glide-refined rig where the fit has one
-            rig = apply_fit_to_rig(rig, fit)
-        # uncalibrated, the thesis' bounds (pipeline.estimate_recording says why)
-        self._geom = geometry(rig, fingers, used) if fit is not None \
-            else thesis_bounded(geometry(rig, fingers, used))
-        self.fingers: list[str] = list(self._geom.fingers)
-        self.background, self.message = _resolve_background(background, fit)
-        self._fit = fit
-        if fit is not None and self.background != "none":
-            missing = [s for s in used if s not in fit.sensor_background_ut]
-            if missing:
-                raise InputError("fit", f"no background for sensor '{missing[0]}'")
-        self._static = None if fit is None or self.background != "static" else \
-            self._background_of(None)[0]
-        self._corrections = corrections(rig, self._geom, iron, self._options.model)
-        self._scale = sensor_scale(fit, self._geom)
-        self._model = compiled_model(self._geom, self._options.model)
-        self.noise_ut, self.noise_source = _given_noise(noise_ut, self._options, fit)
+        self._front = front_end(rig, self._options, fingers, used, iron,
+                                None if fit is None else fit.for_live(), background,
+                                quaternions=True, live=True)
+        self.fingers: list[str] = list(self._front.geometry.fingers)
+        self.background: BackgroundMode = self._front.background
+        self.message = self._front.message
+        self._model = self._front.model
+        self.noise_ut, self.noise_source = _given_noise(noise_ut, self._front.noise_ut,
+                                                        self._front.noise_source)
         self._noise_fixed = self.noise_source != "provisional"
         self._noise_y: list[FloatArray] = []
         self._noise_mask: list[NDArray[np.bool_]] = []
@@ -167,11 +153,11 @@ class StreamingEstimator:
         `sensor_ids` order, NaN = no reading; quaternion (4,) qw, qx, qy, qz of the hand in the
         world, or None (NaN: none)."""
         t, raw, quaternion = self._validate(t, raw, quaternion)
-        meas = self._corrections.apply(raw[self._index][None], self._frame_background(quaternion))
-        y, solver_y, kinds = scaled_for_solver(meas, self._scale)
-        mask = meas.usable.reshape(1, -1)
+        frame = self._front.readings(raw[self._index][None],
+                                     None if quaternion is None else quaternion[None])
+        solver_y, kinds = frame.solver_y, frame.kinds
         if not self._noise_fixed:
-            self._update_noise(y[0], mask[0])
+            self._update_noise(frame.y[0], frame.mask[0])
         if self._t_last is not None and t > self._t_last:
             self._tracker.nominal_dt = t - self._t_last
             if self._cooldown_from_rate:
@@ -229,20 +215,6 @@ class StreamingEstimator:
             raise InputError("quaternion", f"norm {norm:.4f} is not 1")
         return t, values, q / norm
 
-    def _frame_background(self, quaternion: FloatArray | None) -> FloatArray | None:
-        """The background (1, N, 3) or (N, 3) µT in sensor axes to remove from this frame."""
-        if self.background == "imu":
-            return self._background_of(quaternion)
-        return self._static
-
-    def _background_of(self, quaternion: FloatArray | None) -> FloatArray:
-        """estimator.calibration.gesture.background_readings of one frame (1, N, 3) µT."""
-        assert self._fit is not None
-        n = self._geom.n_sensors
-        frame = Recording(np.zeros(1), np.zeros((1, n, 3)), list(self._geom.sensor_ids),
-                          None if quaternion is None else quaternion[None])
-        return background_readings(self._geom, frame, self._fit, use_imu=quaternion is not None)
-
     def _update_noise(self, y: FloatArray, mask: NDArray[np.bool_]) -> None:
         """Re-estimate σ from the frames so far; fixed once NOISE_FRAMES frames are in."""
         self._noise_y.append(y)
@@ -264,7 +236,7 @@ class StreamingEstimator:
     def geometry(self) -> Geometry:
         """The geometry being estimated: the fingers, the used sensors in rig order, and
         with a fit its corrected dimensions."""
-        return self._geom
+        return self._front.geometry
 
 
 def _live_options(options: EstimateOptions | None) -> EstimateOptions:
@@ -294,36 +266,14 @@ def _used_sensors(rig: Rig, sensor_ids: list[str]) -> list[str]:
     return used
 
 
-def _resolve_background(mode: str, fit: FitCalibration | None) -> tuple[str, str]:
-    """The background mode to use and why; InputError when an explicit choice cannot work."""
-    if mode not in LIVE_BACKGROUNDS:
-        raise InputError("background", f"unknown background mode '{mode}' "
-                         f"({', '.join(LIVE_BACKGROUNDS)})")
-    has_world = fit is not None and fit.earth_field_world_ut is not None
-    if mode == "imu" and not has_world:
-        raise InputError("background", "'imu' needs a fit made from a gesture with IMU "
-                         "quaternions (key earth_field_world_uT)")
-    if fit is None and mode in ("auto", "static"):
-        return "none", "no fit: no background removed"
-    if mode == "auto" and has_world:
-        return "imu", ("the fit has the world field: each frame's quaternion turns it into the "
-                       "hand frame (a frame without one gets the rest background)")
-    if mode == "auto":
-        return "static", ("the fit's rest background (its gesture had no quaternions): right "
-                          "only while the hand does not turn")
-    return mode, "chosen"
-
-
-def _given_noise(noise_ut: float | None, options: EstimateOptions,
-                 fit: FitCalibration | None) -> tuple[float, str]:
-    """σ (µT) and its source: the argument, the options, the fit, or provisional."""
+def _given_noise(noise_ut: float | None, known: float | None, source: str
+                 ) -> tuple[float, str]:
+    """σ (µT) and its source: the argument, else the front end's (known_noise), else
+    provisional."""
     if noise_ut is not None:
         if not (isinstance(noise_ut, int | float) and math.isfinite(noise_ut) and noise_ut > 0):
             raise InputError("noise_ut", f"must be a positive number of µT, not {noise_ut!r}")
         return float(noise_ut), "given"
-    if options.noise_ut is not None:
-        return options.noise_ut, "options"
-    from_fit = fit.extra.get("noise_uT") if fit is not None else None
-    if isinstance(from_fit, int | float) and math.isfinite(from_fit) and from_fit > 0:
-        return float(from_fit), "fit"
+    if known is not None:
+        return known, source
     return PROVISIONAL_NOISE_UT, "provisional"

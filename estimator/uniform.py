@@ -1,36 +1,24 @@
 """The uniform background field (earth and other distant sources) during a recording.
 
 It is the same vector at every sensor of the rigid bracket (conventions.md) and reads as
-R_nᵀ b at sensor n. Four ways to know it, chosen per recording:
-
-- 'imu': the fit's world field turned into the hand frame by the recording's quaternions;
-- 'estimated': three more unknowns per frame. A first pass solves the finger states with the
-  uniform field projected out of the readings (variable projection: per frame, the readings'
-  component that a uniform field could explain is ignored); the field is then fitted to that
-  pass's residuals, smoothed over time (it varies slowly as the hand turns) and removed, and a
-  second pass solves with all readings. Needs 3N − 3 > 3K (overdetermined without the field);
-- 'static': the fit's rest background (the thesis' method; right while the hand is still);
-- 'auto' (default): 'imu' when the recording and the fit have quaternions, else 'estimated' when
-  the system stays overdetermined, else 'static'.
+R_nᵀ b at sensor n. The fit's rest or world field ('static', 'imu') is removed by the front end
+(estimator.frontend, which also chooses the mode); this module holds the offline mode
+'estimated': three more unknowns per frame. A first pass solves the finger states with the
+uniform field projected out of the readings (variable projection: per frame, the readings'
+component that a uniform field could explain is ignored); the field is then fitted to that
+pass's residuals, smoothed over time (it varies slowly as the hand turns) and removed, and a
+second pass solves with all readings. Needs 3N − 3 > 3K (overdetermined without the field).
 """
 
 from __future__ import annotations
 
-from typing import Literal
-
 import numpy as np
 from numpy.typing import NDArray
 
-from estimator.calibration.gesture import FitCalibration
-from estimator.errors import InputError
-from estimator.io.recording import Recording
 from estimator.model import Geometry, uniform_basis
 
 FloatArray = NDArray[np.float64]
-BackgroundMode = Literal["auto", "imu", "estimated", "static"]
-BACKGROUND_MODES: tuple[BackgroundMode, ...] = ("auto", "imu", "estimated", "static")
-__all__ = ["BACKGROUND_MODES", "BackgroundMode", "complement", "fit_field", "overdetermined",
-           "resolve_mode", "smooth_field", "uniform_basis"]
+__all__ = ["complement", "fit_field", "overdetermined", "smooth_field", "uniform_basis"]
 #: Standard deviation (s) of the Gaussian that smooths the estimated field over time.
 SMOOTHING_S = 0.25
 
@@ -45,36 +33,6 @@ def complement(geom: Geometry) -> FloatArray:
 def overdetermined(geom: Geometry) -> bool:
     """Whether the readings still outnumber the unknowns once the field is unknown too."""
     return 3 * geom.n_sensors - 3 > 3 * geom.n_fingers
-
-
-def resolve_mode(mode: BackgroundMode, geom: Geometry, rec: Recording,
-                 fit: FitCalibration | None) -> tuple[BackgroundMode, str]:
-    """The mode to use and why; InputError when an explicit choice cannot work."""
-    if mode not in BACKGROUND_MODES:
-        raise InputError("--background", f"unknown background mode '{mode}' "
-                         f"({', '.join(BACKGROUND_MODES)})")
-    has_imu = rec.quaternions is not None and fit is not None \
-        and fit.earth_field_world_ut is not None
-    counts = (f"{3 * geom.n_sensors} readings for {3 * geom.n_fingers} angles "
-              f"+ 3 field components")
-    if mode == "imu" and not has_imu:
-        raise InputError("--background", "'imu' needs quaternions in the recording and a fit "
-                         "made from a gesture with quaternions")
-    if mode == "estimated" and not overdetermined(geom):
-        raise InputError("--background", f"the uniform field cannot be estimated: {counts} "
-                         "is not overdetermined; use more sensors, fewer fingers, or an IMU")
-    if mode == "static" and fit is None:
-        return "static", "no fit: no background removed"
-    if mode != "auto":
-        return mode, "chosen"
-    if has_imu:
-        return "imu", "the recording and the fit have IMU quaternions"
-    if overdetermined(geom):
-        return "estimated", f"no IMU; {counts} stays overdetermined"
-    if fit is None:
-        return "static", f"no IMU and {counts} is not overdetermined; no fit: no background"
-    return "static", (f"no IMU and {counts} is not overdetermined: the fit's rest background "
-                      "is used, right only while the hand does not turn")
 
 
 def fit_field(basis: FloatArray, residual: FloatArray, mask: NDArray[np.bool_]

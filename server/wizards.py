@@ -29,9 +29,9 @@ from estimator.calibration.iron_fit import (
     visited_cells,
 )
 from estimator.errors import InputError
+from estimator.frontend import usable_readings
 from estimator.io.recording import Recording
 from estimator.model import geometry, predict_readings
-from estimator.pipeline import usable_readings
 from estimator.rig import Rig
 from estimator.simulate.motions import GLIDE_POSES_DEG
 from estimator.solver.noise import estimate_noise

@@ -20,6 +20,7 @@ from estimator.calibration.selfcal import (
     self_calibrate,
 )
 from estimator.errors import InputError
+from estimator.frontend import Measurements, measurements
 from estimator.io.recording import Recording
 from estimator.model import (
     Geometry,
@@ -30,7 +31,6 @@ from estimator.model import (
     uniform_basis,
 )
 from estimator.observability import observability
-from estimator.pipeline import Measurements, measurements
 from estimator.rig import Rig
 from estimator.solver import EstimateOptions, estimate_sequence
 from estimator.solver.noise import estimate_noise

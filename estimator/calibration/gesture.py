@@ -1,5 +1,5 @@
-"""The fitting gesture (MCP-90°): segmentation, checks, the fit file it produces, and how
-estimate applies that fit.
+"""The fitting gesture (MCP-90°): segmentation, checks, the fit file it produces, and the
+fit's corrected rig (its backgrounds are applied by estimator.frontend).
 
 The gesture: hand still, fingers straight for about 2 s, then the magnet-wearing fingers bend
 at the knuckles to about 90° (PIP and DIP straight) and back, twice. From it come the static
@@ -38,10 +38,9 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
 from estimator.errors import InputError
-from estimator.io.recording import Recording, check_field_ut
+from estimator.io.recording import check_field_ut
 from estimator.jsonfile import number_array, read_json_object
 from estimator.kinematics import axis_tilt
 from estimator.model import Geometry, magnet_axes
@@ -298,22 +297,3 @@ def apply_fit_to_rig(rig: Rig, fit: FitCalibration) -> Rig:
     sensors = tuple(replace(s, position=fit.sensor_positions.get(s.id, s.position))
                     for s in rig.sensors)
     return replace(rig, fingers=fingers, magnet=magnet, sensors=sensors)
-
-
-def background_readings(geom: Geometry, rec: Recording, fit: FitCalibration,
-                        use_imu: bool = True) -> FloatArray:
-    """Background (F, N, 3) µT in sensor axes: the world field turned into the hand frame by
-    the IMU where the recording and the fit have quaternions, else the static background.
-    A sensor's static background beyond the uniform field (a rest-anchored fit) is kept as a
-    constant offset in its axes under the IMU too."""
-    static = np.array([fit.sensor_background_ut[sid] for sid in geom.sensor_ids])
-    if not use_imu or rec.quaternions is None or fit.earth_field_world_ut is None:
-        return np.broadcast_to(static, (rec.n_frames, *static.shape)).copy()
-    q = rec.quaternions
-    good = np.all(np.isfinite(q), axis=1)
-    field_h = np.tile(fit.background_h_ut, (rec.n_frames, 1))
-    # B_H = R(q)ᵀ B_W: the inverse rotation of the world field
-    field_h[good] = Rotation.from_quat(q[good][:, [1, 2, 3, 0]]).inv().apply(fit.earth_field_world_ut)
-    uniform = np.einsum("nji,j->ni", geom.sensor_rotations, fit.background_h_ut)
-    out: FloatArray = np.einsum("nji,fj->fni", geom.sensor_rotations, field_h) + (static - uniform)
-    return out

@@ -18,9 +18,9 @@ from numpy.typing import NDArray
 from estimator.calibration.iron import IronCalibration
 from estimator.calibration.selfcal import Priors
 from estimator.errors import InputError
+from estimator.frontend import measurements
 from estimator.io.recording import Recording
 from estimator.model import Geometry
-from estimator.pipeline import measurements
 from estimator.rig import Rig
 
 FloatArray = NDArray[np.float64]

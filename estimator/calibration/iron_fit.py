@@ -26,8 +26,8 @@ from scipy.optimize import least_squares
 from estimator.calibration.align import align_axes
 from estimator.calibration.iron import IronCalibration, SensorIron
 from estimator.errors import InputError
+from estimator.frontend import usable_readings
 from estimator.io.recording import Recording
-from estimator.pipeline import usable_readings
 from estimator.rig import Rig
 
 FloatArray = NDArray[np.float64]

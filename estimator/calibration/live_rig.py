@@ -21,17 +21,11 @@ from dataclasses import replace
 import numpy as np
 
 from estimator.calibration import refine
-from estimator.calibration.gesture import (
-    FitCalibration,
-    apply_fit_to_rig,
-    background_readings,
-    fingers_of,
-    triple,
-)
+from estimator.calibration.gesture import FitCalibration, fingers_of, triple
 from estimator.calibration.iron import IronCalibration
+from estimator.frontend import front_end
 from estimator.io.recording import Recording
-from estimator.model import compiled_model, geometry, predict_readings
-from estimator.pipeline import measurements, scaled_for_solver
+from estimator.model import predict_readings
 from estimator.rig import Rig
 from estimator.solver import EstimateOptions, estimate_sequence
 from estimator.solver.options import CALIBRATION_ABANDON_ITER
@@ -46,18 +40,17 @@ def live_fit(rig: Rig, fit: FitCalibration, glide: Recording, sensors: list[str]
     each sensor's rest-anchored background), for the live estimator; None where the
     refinement does not apply (one finger, fewer than two sensors per finger, a thesis fit)
     or the glide leaves too few estimated frames."""
-    fitted = apply_fit_to_rig(rig, fit)
-    geom = geometry(fitted, sensors=sensors)
+    # the estimation front end on the fit's rig, the hand held still: its rest background
+    front = front_end(rig, OPTIONS, sensors=sensors, iron=iron, fit=fit, background="static",
+                      quaternions=False, live=False)
+    geom = front.geometry
     if not refine.applies(geom, fit):
         return None
-    removed = background_readings(geom, glide, fit, use_imu=False)  # the hand is held still
-    meas = measurements(fitted, glide, geom, iron, OPTIONS.model, removed)
-    y, solver_y, kinds = scaled_for_solver(meas, None)
-    n = glide.n_frames
-    first = estimate_sequence(compiled_model(geom, OPTIONS.model), list(geom.fingers), glide.t,
-                              solver_y, kinds, OPTIONS)
-    done = refine.refine_rig(geom, glide.t, y, meas.usable.reshape(n, -1), first, OPTIONS,
-                             with_bounds=(solver_y, kinds))
+    readings = front.recording(glide)
+    first = estimate_sequence(front.model, list(geom.fingers), glide.t, readings.solver_y,
+                              readings.kinds, OPTIONS)
+    done = refine.refine_rig(geom, glide.t, readings.y, readings.mask, first, OPTIONS,
+                             with_bounds=(readings.solver_y, readings.kinds))
     better = done.geometry
     if better is None:
         return None

@@ -60,7 +60,7 @@ def refine_rig(geom: Geometry, t: FloatArray, y: FloatArray, mask: NDArray[np.bo
 
     y (F, 3N) µT with the fit's rest-anchored background removed, mask (F, 3N); first: the
     estimate on the fitted rig; with_bounds: y and the solver's mask with the clipped axes as
-    bounds (pipeline.Measurements.for_solver) for the estimates (the bundle uses readings
+    bounds (frontend.Measurements.for_solver) for the estimates (the bundle uses readings
     only). Each round reports one pass over the frames to `progress`. With fewer than
     MIN_FRAMES estimated frames the first estimate is kept (message empty)."""
     n, k = t.shape[0], geom.n_fingers

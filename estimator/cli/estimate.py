@@ -13,13 +13,13 @@ from estimator.calibration.gesture import load_fit
 from estimator.calibration.iron import load_iron
 from estimator.cli.common import name_list, progress_bar, read_with_progress
 from estimator.cli.outputs import Outputs
+from estimator.frontend import BACKGROUND_MODES
 from estimator.io import write_poses
 from estimator.model import FIELD_MODELS, geometry
 from estimator.pipeline import estimate_recording
 from estimator.rig import load_rig
 from estimator.solver import EstimateOptions
 from estimator.solver.options import METHODS, PRIORS
-from estimator.uniform import BACKGROUND_MODES
 
 
 def add_parser(sub: Any) -> None:

@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 from estimator.calibration.iron import IronCalibration, SensorIron, apply_iron
+from estimator.frontend import clipped_raw, measurements, usable_raw
 from estimator.model import Geometry, compiled_model, geometry
-from estimator.pipeline import clipped_raw, estimate_recording, measurements, usable_raw
+from estimator.pipeline import estimate_recording
 from estimator.rig import Rig
 from estimator.simulate import Simulation, SimulationOptions, make_motion, simulate
 from estimator.solver import EstimateOptions, EstimateResult, estimate_sequence

@@ -15,9 +15,10 @@ from estimator.calibration.gesture import FitCalibration
 from estimator.calibration.iron import IronCalibration
 from estimator.calibration.iron_fit import fit_iron
 from estimator.errors import InputError
+from estimator.frontend import usable_readings
 from estimator.io.recording import Recording
 from estimator.model import compiled_model, geometry, uniform_basis
-from estimator.pipeline import estimate_recording, usable_readings
+from estimator.pipeline import estimate_recording
 from estimator.rig import Rig
 from estimator.simulate import Simulation, SimulationOptions, make_motion, simulate
 from estimator.simulate.simulator import draw_glove

@@ -10,14 +10,15 @@ import numpy as np
 import pytest
 
 from estimator.errors import InputError
+from estimator.frontend import measurements, resolve_background
 from estimator.io import write_recording
 from estimator.model import compiled_model, geometry, predict_readings
-from estimator.pipeline import _field_floor, estimate_recording, measurements
+from estimator.pipeline import _field_floor, estimate_recording
 from estimator.rig import Rig
 from estimator.simulate import SimulationOptions, make_motion, simulate
 from estimator.solver import EstimateOptions
 from estimator.solver.sequence import make_tracker
-from estimator.uniform import complement, resolve_mode, smooth_field, uniform_basis
+from estimator.uniform import complement, smooth_field, uniform_basis
 from tests.estimator.test_cli import run
 from tests.helpers import two_rows_of_four
 
@@ -61,12 +62,13 @@ def test_turning_hand_without_imu_estimates_the_earth_field(example_rig: Rig) ->
 def test_auto_falls_back_when_not_overdetermined(example_rig: Rig, tmp_path: Path) -> None:
     sim = simulate(example_rig, make_motion("individual", 50.0, 2.0), SimulationOptions(seed=0))
     geom = geometry(example_rig)  # four fingers, four sensors: 12 readings, 15 unknowns
-    mode, reason = resolve_mode("auto", geom, sim.recording, None)
-    assert mode == "static" and "not overdetermined" in reason
+    has_q = sim.recording.quaternions is not None
+    mode, reason = resolve_background("auto", geom, None, quaternions=has_q, live=False)
+    assert mode == "none" and "not overdetermined" in reason  # without a fit nothing is removed
     with pytest.raises(InputError, match="cannot be estimated"):
-        resolve_mode("estimated", geom, sim.recording, None)
+        resolve_background("estimated", geom, None, quaternions=has_q, live=False)
     with pytest.raises(InputError, match="quaternions"):
-        resolve_mode("imu", geom, sim.recording, None)
+        resolve_background("imu", geom, None, quaternions=has_q, live=False)
     rec, rig = tmp_path / "r.csv", tmp_path / "rig.json"
     write_recording(rec, sim.recording)
     rig.write_text(json.dumps(example_rig.to_dict()))
@@ -149,5 +151,5 @@ def test_the_field_floor_is_below_what_the_estimated_pass_leaves(example_rig: Ri
     else:
         assert r_static <= 2 * floor
         auto = estimate_recording(rig, sim.recording, options, refine=False)
-        assert auto.background == "static" and "could" in auto.message
+        assert auto.background == "none" and "could" in auto.message  # no fit: none removed
         assert np.array_equal(auto.states, static.states, equal_nan=True)

@@ -14,9 +14,9 @@ from bench.pipeline import Takes, errors
 from estimator.calibration.fit import calibrate_fit
 from estimator.calibration.glide import POSES_DEG, segment_glide
 from estimator.errors import InputError
+from estimator.frontend import measurements
 from estimator.io import read_poses, read_recording
 from estimator.model import geometry
-from estimator.pipeline import measurements
 from estimator.rig import Rig, default_rig
 from estimator.simulate import SimulationOptions, make_motion, simulate
 from estimator.solver import EstimateOptions

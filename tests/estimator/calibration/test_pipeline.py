@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from estimator.calibration.gesture import FitCalibration, background_readings, segment_gesture
+from estimator.calibration.gesture import FitCalibration, segment_gesture
 from estimator.errors import InputError
+from estimator.frontend import fit_background
 from estimator.io import read_poses
 from estimator.model import geometry
 from estimator.rig import Rig
@@ -55,12 +56,12 @@ def test_imu_rotation_cancels_the_earth_field_under_large_rotations(example_rig:
     assert q0 is not None
     still_h = Rotation.from_quat(q0[0, [1, 2, 3, 0]]).inv().apply(world)
     fit = FitCalibration(1.0, still_h, {s: still_h for s in geom.sensor_ids}, {}, world, {})
-    background = background_readings(geom, rec, fit)
+    background = fit_background(geom, fit, rec.n_frames, rec.quaternions)
     np.testing.assert_allclose(background, rec.raw, atol=1e-6)  # magnets off: only the earth
     angles = Rotation.from_quat(q0[:, [1, 2, 3, 0]]).magnitude()
     assert np.degrees(angles.max()) > 150  # large rotations indeed
     # the thesis' subtraction of orientations (R_d = R_I − R_h) does not cancel it
-    static = background_readings(geom, rec, fit, use_imu=False)
+    static = fit_background(geom, fit, rec.n_frames)
     assert np.abs(static - rec.raw).max() > 40
 
 
