@@ -1,4 +1,7 @@
-"""From a recording to poses: select fingers and sensors, mask, calibrate, solve.
+"""From a recording to poses: the front end shared with the live path (estimator.frontend:
+fingers and sensors, masks, calibrations, background, noise level), then the offline solve:
+the estimated background field where it applies, the smoother, the rig refined on the
+recording, the consensus of a fit's alternative rigs and the misfit judgement.
 
 The entry point shared by the command line and the server.
 """
