@@ -4,7 +4,8 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install serve demo test lint typecheck firmware pytest bench fuzz clean
+.PHONY: install serve demo test test-all lint typecheck firmware pytest pytest-slow pytest-fuzz \
+	bench fuzz clean
 
 install: $(STAMP)
 
@@ -21,7 +22,15 @@ serve: install
 demo: install
 	$(BIN)/python -m estimator.demo
 
+# The fast tier: every behaviour in minutes. An unmarked test whose call takes over
+# FAST_LIMIT seconds fails it; the slowest are listed at the end.
+FAST_LIMIT ?= 5
 test: install lint typecheck firmware pytest
+
+# Everything CI runs: the fast tier, then the slow and accuracy tiers on both cores (real
+# servers, PostgreSQL, Chromium, the wheel build, LSL; error thresholds), then every property
+# with the full Hypothesis profile.
+test-all: test pytest-slow pytest-fuzz
 
 lint: install
 	$(BIN)/ruff check .
@@ -35,7 +44,14 @@ firmware:
 	$(MAKE) -C firmware test
 
 pytest: install
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -m "not slow and not accuracy" --fast-limit=$(FAST_LIMIT) --durations=15
+
+pytest-slow: install
+	$(BIN)/python -m pytest -q -m "slow or accuracy" -n 2 --dist loadfile --durations=15
+
+pytest-fuzz: install
+	$(BIN)/python -m pytest -q --hypothesis-profile=full \
+	    tests/estimator/test_fuzz_readers.py tests/firmware/test_protocol_vectors.py
 
 bench: install
 	$(BIN)/python bench/speed.py

@@ -212,8 +212,25 @@ def rig_from_dict(data: Any, source: str = "rig") -> Rig:
             raise InputError(source, f"key 'magnets_on' names '{m}', which is not in 'fingers'")
     known = {"hand", "fingers", "sensors", "magnet", "magnets_on"}
     extra = {k: v for k, v in data.items() if k not in known}
+    for k, v in extra.items():
+        if not _finite(v):  # kept and written back with the rig: JSON has no NaN or infinity
+            raise InputError(source, f"key '{k}' holds a number that is not finite or too large")
     ordered_on = tuple(n for n in FINGERS if n in magnets_on)
     return Rig(hand, fingers, tuple(sensors), magnet, ordered_on, extra)
+
+
+def _finite(value: Any) -> bool:
+    """No NaN, infinity or number past a float's range anywhere in a parsed JSON value."""
+    if isinstance(value, int | float):
+        try:
+            return math.isfinite(float(value))
+        except OverflowError:
+            return False
+    if isinstance(value, dict):
+        return all(_finite(v) for v in value.values())
+    if isinstance(value, list):
+        return all(_finite(v) for v in value)
+    return True
 
 
 def _require(data: dict[str, Any], key: str, kind: type, source: str) -> Any:

@@ -4,18 +4,51 @@ example rig."""
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Generator
 from pathlib import Path
 
+import pluggy
 import pytest
 
 from estimator.rig import Rig, default_rig
+from tests import tiers  # noqa: F401  (registers and loads the Hypothesis profiles)
 from tests.samples import Sample, make_ideal4, make_real1
 
 ROOT = Path(__file__).resolve().parents[1]
 #: CI lays shared/ beside the checkout; MAGHAND_SHARED points elsewhere when it is not.
 SHARED = Path(os.environ.get("MAGHAND_SHARED", ROOT.parent / "shared"))
 SOURCES = ["own", "shared"]
+#: how many times --fast-limit a fast-tier test's setup may take (a module's shared server,
+#: glove or calibration is built once in the first test's setup)
+SETUP_ALLOWANCE = 3.0
+TIER_MARKERS = ("slow", "accuracy")
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption("--fast-limit", type=float, default=0.0, metavar="SECONDS",
+                     help="fail a test without a slow or accuracy marker whose call takes "
+                          "longer than this (its setup: 3 times this); 0: off. `make test` "
+                          "sets it")
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo[None]
+                              ) -> Generator[None, pluggy.Result[pytest.TestReport], None]:
+    """The fast tier's promise: an unmarked test that takes longer than --fast-limit fails,
+    naming its time and the remedy (make it faster, or mark it)."""
+    outcome = yield
+    report = outcome.get_result()
+    limit = float(item.config.getoption("fast_limit"))
+    if not limit or report.when not in ("setup", "call") or not report.passed:
+        return
+    if any(next(item.iter_markers(m), None) for m in TIER_MARKERS):
+        return
+    allowed = limit * (SETUP_ALLOWANCE if report.when == "setup" else 1.0)
+    if report.duration > allowed:
+        report.outcome = "failed"
+        report.longrepr = (f"{item.nodeid}: its {report.when} took {report.duration:.1f} s, "
+                           f"over the fast tier's {allowed:.0f} s: make it faster, or mark it "
+                           "@pytest.mark.slow or @pytest.mark.accuracy")
 
 
 @pytest.fixture(scope="session")

@@ -38,12 +38,13 @@ from tests.fuzzing import (
     run_command,
     with_raw,
 )
+from tests.tiers import examples
 
 #: Readers take milliseconds an example; commands up to a few tenths of a second.
-READER_SETTINGS = settings(max_examples=120, deadline=None, derandomize=True,
+READER_SETTINGS = settings(max_examples=examples(120), deadline=None, derandomize=True,
                            suppress_health_check=[HealthCheck.too_slow,
                                                   HealthCheck.data_too_large])
-CLI_SETTINGS = settings(max_examples=20, deadline=None, derandomize=True,
+CLI_SETTINGS = settings(max_examples=examples(20), deadline=None, derandomize=True,
                         suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
 
@@ -103,6 +104,8 @@ def test_read_poses(scratch: Path, data: bytes) -> None:
 @example(data=b"\xff\xfe{}")
 @example(data=b"[" * 5000)
 @example(data=with_raw(fuzzing.seed_rig(), ("sensors", 0, "position_mm", 0), HUGE))
+@example(data=with_raw(fuzzing.seed_rig(), ("id",), "NaN"))  # an extra key is written back
+@example(data=with_raw(fuzzing.seed_rig(), ("id",), HUGE))
 def test_load_rig(scratch: Path, data: bytes) -> None:
     _check("load_rig", scratch, data)
 
@@ -142,7 +145,7 @@ def test_recording_quaternions_come_out_unit_or_are_refused(scratch: Path,
     _check("read_recording", scratch, fuzzing.csv_text(rows).encode())
 
 
-@settings(max_examples=25, deadline=None, derandomize=True)
+@settings(max_examples=examples(25), deadline=None, derandomize=True)
 @given(columns=st.integers(min_value=1, max_value=400),
        blank_lines=st.integers(min_value=0, max_value=4000))
 @example(columns=400, blank_lines=4000)
@@ -212,7 +215,7 @@ def test_cli_on_mutated_input_files(data: st.DataObject, command: str) -> None:
     assert violation is None, str(violation)
 
 
-@settings(CLI_SETTINGS, max_examples=3)
+@settings(CLI_SETTINGS, max_examples=examples(3))
 @given(data=st.data())
 def test_cli_calibrate_fit_on_mutated_input_files(data: st.DataObject) -> None:
     """Fewer examples, and the thesis method: a gesture that is still valid takes a second or
@@ -257,7 +260,7 @@ def test_cli_estimate_on_bad_option_values(option: str, value: str) -> None:
     _check_option("estimate", option, value)
 
 
-@settings(CLI_SETTINGS, max_examples=8)
+@settings(CLI_SETTINGS, max_examples=examples(8))
 @given(value=VALUES)
 def test_cli_calibrate_iron_on_bad_option_values(value: str) -> None:
     _check_option("calibrate_iron", "--min-coverage", value)

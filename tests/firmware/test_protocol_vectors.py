@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 
 from server.devices import protocol as p
 from tests.firmware.conftest import FIRMWARE, LIS3MDL_LSB_PER_GAUSS, VectorTool
+from tests.tiers import examples
 
 VECTORS = json.loads((FIRMWARE / "vectors" / "protocol-v1.json").read_text(encoding="utf-8"))
 
@@ -134,7 +135,8 @@ frames = st.builds(
 )
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=examples(300), deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(spec=frames)
 def test_any_frame_the_firmware_packs_decodes(firmware: VectorTool, spec: FrameSpec) -> None:
     packet = bytes.fromhex(firmware.ask(spec.line()))
@@ -151,7 +153,8 @@ commands = st.one_of(
 )
 
 
-@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=examples(200), deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(sequence=st.lists(commands, min_size=1, max_size=8))
 def test_commands_from_python_get_the_protocols_replies(firmware: VectorTool,
                                                         sequence: list[tuple[p.Command, int | None]]) -> None:

@@ -1,5 +1,6 @@
-"""Fixtures: a running server per database backend (SQLite always; PostgreSQL where a server
-answers — CI always has one, `.ci/run` starts it)."""
+"""Fixtures: the server the API tests talk to. Each test runs on the app in this process
+(TestClient, SQLite: the fast tier) and, in the slow tier, on a real uvicorn subprocess on
+SQLite and on PostgreSQL where a server answers (CI always has one: `.ci/run` starts it)."""
 
 from __future__ import annotations
 
@@ -8,9 +9,12 @@ from pathlib import Path
 
 import pytest
 
+from tests.server.in_process import AnyServer, InProcessServer
 from tests.server.live_server import LiveServer, new_postgres_database, postgres_available
 
-BACKENDS = ["sqlite", "postgresql"]
+#: the database backends a real server runs on; both in the slow tier
+BACKENDS = [pytest.param("sqlite", marks=pytest.mark.slow),
+            pytest.param("postgresql", marks=pytest.mark.slow)]
 
 
 def database_url(backend: str) -> str | None:
@@ -21,19 +25,33 @@ def database_url(backend: str) -> str | None:
     return new_postgres_database()
 
 
-@pytest.fixture(scope="module", params=BACKENDS)
+@pytest.fixture(scope="module", params=["in-process", *BACKENDS])
 def server(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
-           ) -> Iterator[LiveServer]:
-    """A server shared by the tests of one module, on each backend."""
-    url = database_url(request.param)
-    live = LiveServer(tmp_path_factory.mktemp(f"server-{request.param}"), url).start()
+           ) -> Iterator[AnyServer]:
+    """A server shared by the tests of one module: in process, or real on each backend."""
+    folder = tmp_path_factory.mktemp(f"server-{request.param}")
+    srv: AnyServer
+    if request.param == "in-process":
+        srv = InProcessServer(folder, None, sim_speed=10).start()
+    else:
+        srv = LiveServer(folder, database_url(request.param)).start()
+    yield srv
+    srv.stop()
+
+
+@pytest.fixture(scope="module", params=BACKENDS)
+def live_server(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
+                ) -> Iterator[LiveServer]:
+    """A real server for what only a socket shows (the 3D view's proxy), on each backend."""
+    live = LiveServer(tmp_path_factory.mktemp(f"live-{request.param}"),
+                      database_url(request.param)).start()
     yield live
     live.stop()
 
 
 @pytest.fixture()
 def fresh_server(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[LiveServer]:
-    """A server of its own (for tests that kill or restart it); backend from the test's
+    """A real server of its own (for tests that kill or restart it); backend from the test's
     `backend` parameter."""
     backend = getattr(request, "param", "sqlite")
     live = LiveServer(tmp_path / "data", database_url(backend))

@@ -6,6 +6,7 @@ import time
 from typing import Any
 
 import httpx
+from sqlalchemy import Engine, create_engine, text
 
 
 def wait_until(predicate: Any, timeout: float = 120.0, every: float = 0.25) -> Any:
@@ -56,3 +57,18 @@ def calibrated_patient(c: httpx.Client) -> dict[str, Any]:
         r = take(c, kind, patient["id"])
         assert r.status_code == 200, r.text
     return patient
+
+
+def database(server: Any) -> Engine:
+    """An engine on the server's own database (SQLite file or PostgreSQL URL); dispose it."""
+    return create_engine(server.database_url
+                         or f"sqlite:///{server.data_dir / 'maghand.sqlite3'}")
+
+
+def expire_share(server: Any, share_id: str) -> None:
+    """Age a share link in the database: an expiry in the past cannot be asked for."""
+    engine = database(server)
+    with engine.begin() as conn:
+        conn.execute(text("UPDATE shares SET expires_at = :past WHERE id = :id"),
+                     {"past": "2000-01-01 00:00:00+00:00", "id": share_id})
+    engine.dispose()

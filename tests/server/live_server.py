@@ -13,9 +13,14 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+from websockets.sync.client import ClientConnection, connect
 
 ROOT = Path(__file__).resolve().parents[2]
 ADMIN = ("admin", "admin-password-1")
+#: the simulated glove and login limit every API test's server runs with (a 3x clock, four
+#: sensors, a magnet on the index)
+SIM_SETTINGS: dict[str, Any] = {"sim_speed": 3, "sim_sensors": 4, "sim_fingers": "index",
+                                "login_attempts": 5}
 POSTGRES_ADMIN_URL = os.environ.get("MAGHAND_TEST_POSTGRES",
                                     "postgresql://postgres@127.0.0.1:5432/postgres")
 
@@ -52,9 +57,8 @@ class LiveServer:
         self.url = f"http://127.0.0.1:{self.port}"
         self.env = {**os.environ, "MAGHAND_DATA_DIR": str(data_dir),
                     "MAGHAND_ADMIN_USER": ADMIN[0], "MAGHAND_ADMIN_PASSWORD": ADMIN[1],
-                    "MAGHAND_SIM_SPEED": "3", "MAGHAND_SIM_SENSORS": "4",
-                    "MAGHAND_SIM_FINGERS": "index", "MAGHAND_LOGIN_ATTEMPTS": "5",
-                    **{f"MAGHAND_{k.upper()}": str(v) for k, v in settings.items()}}
+                    **{f"MAGHAND_{k.upper()}": str(v)
+                       for k, v in {**SIM_SETTINGS, **settings}.items()}}
         if database_url:
             self.env["MAGHAND_DATABASE_URL"] = database_url
         self.proc: subprocess.Popen[bytes] | None = None
@@ -107,3 +111,7 @@ class LiveServer:
 
     def ws_url(self, path: str) -> str:
         return f"ws://127.0.0.1:{self.port}{path}"
+
+    def connect(self, path: str) -> ClientConnection:
+        """A WebSocket on `path` (websockets' sync client)."""
+        return connect(self.ws_url(path))

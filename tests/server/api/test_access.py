@@ -6,17 +6,15 @@ from __future__ import annotations
 import json
 from typing import Any
 
-import httpx
 import pytest
 from websockets.exceptions import ConnectionClosed, InvalidStatus
-from websockets.sync.client import connect
 
-from tests.server.flow import new_patient, wait_until
-from tests.server.live_server import LiveServer
+from tests.server.flow import database, expire_share, new_patient, wait_until
+from tests.server.in_process import AnyServer
 
 
 @pytest.fixture(scope="module")
-def world(server: LiveServer) -> dict[str, Any]:
+def world(server: AnyServer) -> dict[str, Any]:
     admin = server.token()
     with server.client(admin) as c:
         for name, role in (("carla", "clinician"), ("chris", "clinician"), ("vera", "viewer")):
@@ -35,7 +33,7 @@ def world(server: LiveServer) -> dict[str, Any]:
     return {"tokens": tokens, "patient": patient, "session": session}
 
 
-def test_unauthenticated_requests_get_401(server: LiveServer, world: dict[str, Any]) -> None:
+def test_unauthenticated_requests_get_401(server: AnyServer, world: dict[str, Any]) -> None:
     sid = world["session"]["id"]
     with server.client() as c:
         assert c.get("/api/health").json() == {"status": "ok"}
@@ -50,7 +48,7 @@ def test_unauthenticated_requests_get_401(server: LiveServer, world: dict[str, A
         assert r.status_code == 401
 
 
-def test_roles_see_and_change_what_api_md_says(server: LiveServer, world: dict[str, Any]) -> None:
+def test_roles_see_and_change_what_api_md_says(server: AnyServer, world: dict[str, Any]) -> None:
     t, pid, sid = world["tokens"], world["patient"]["id"], world["session"]["id"]
     with server.client(t["chris"]) as other:  # a clinician not given the patient
         assert other.get(f"/api/patients/{pid}").status_code == 404
@@ -77,14 +75,15 @@ def test_roles_see_and_change_what_api_md_says(server: LiveServer, world: dict[s
 
 
 def test_share_link_opens_one_session_read_only_until_revoked(
-        server: LiveServer, world: dict[str, Any]) -> None:
+        server: AnyServer, world: dict[str, Any]) -> None:
     t, pid, sid = world["tokens"], world["patient"]["id"], world["session"]["id"]
     with server.client(t["carla"]) as owner:
         r = owner.post(f"/api/sessions/{sid}/share", json={"expires_in_minutes": 30})
         assert r.status_code == 201, r.text
         share = r.json()
     assert share["url"].endswith(f"/view/{share['token']}")
-    assert httpx.get(share["url"]).status_code == 200
+    with server.client() as anyone:  # the link itself, as a browser opens it
+        assert anyone.get(share["url"]).status_code == 200
     with server.client(t["carla"]) as owner:  # another session of the same clinician
         other = owner.post("/api/patients", json={"name": "Other"}).json()
         rig = owner.get(f"/api/patients/{pid}").json()["rig"]
@@ -97,8 +96,8 @@ def test_share_link_opens_one_session_read_only_until_revoked(
         assert guest.get(f"/api/sessions/{sid}/export").status_code == 401
         assert guest.post(f"/api/sessions/{sid}/stop").status_code == 401
         assert guest.get("/api/patients").status_code == 401
-    url = server.ws_url(f"/api/sessions/{sid}/stream?token={share['token']}")
-    with connect(url) as ws:
+    path = (f"/api/sessions/{sid}/stream?token={share['token']}")
+    with server.connect(path) as ws:
         got = [json.loads(ws.recv(10)) for _ in range(5)]
         assert any("seq" in m for m in got)
         with server.client(t["carla"]) as owner:
@@ -108,46 +107,40 @@ def test_share_link_opens_one_session_read_only_until_revoked(
                 ws.recv(10)
     with server.client(share["token"]) as guest:
         assert guest.get(f"/api/sessions/{sid}").status_code == 401
-    assert httpx.get(share["url"]).status_code == 401
+    with server.client() as anyone:
+        assert anyone.get(share["url"]).status_code == 401
     with pytest.raises(InvalidStatus) as refused:  # a new viewer is refused at the handshake
-        connect(url).close()
+        server.connect(path).close()
     assert refused.value.response.status_code == 401
 
 
-def test_expired_share_is_refused(server: LiveServer, world: dict[str, Any]) -> None:
+def test_expired_share_is_refused(server: AnyServer, world: dict[str, Any]) -> None:
     """An expiry in the past cannot be asked for, so age one in the database."""
     sid = world["session"]["id"]
     with server.client(world["tokens"]["carla"]) as owner:
         share = owner.post(f"/api/sessions/{sid}/share", json={"expires_in_minutes": 1}).json()
         assert owner.post(f"/api/sessions/{sid}/share",
                           json={"expires_in_minutes": 0}).status_code == 422
-    from sqlalchemy import create_engine, text
-    url = server.database_url or f"sqlite:///{server.data_dir / 'maghand.sqlite3'}"
-    engine = create_engine(url)
-    with engine.begin() as conn:
-        conn.execute(text("UPDATE shares SET expires_at = :past WHERE id = :id"),
-                     {"past": "2000-01-01 00:00:00+00:00", "id": share["id"]})
-    engine.dispose()
+    expire_share(server, share["id"])
     with server.client(share["token"]) as guest:
         assert guest.get(f"/api/sessions/{sid}").status_code == 401
 
 
-def test_logins_are_rate_limited(server: LiveServer, world: dict[str, Any]) -> None:
-    codes = [httpx.post(server.url + "/api/auth/token",
-                        data={"username": "chris", "password": "wrong"}).status_code
-             for _ in range(7)]
-    assert codes[:5] == [401] * 5 and codes[5:] == [429, 429]
-    r = httpx.post(server.url + "/api/auth/token",
-                   data={"username": "chris", "password": "password-chris"})
-    assert r.status_code == 429  # even the right password waits out the window
+def test_logins_are_rate_limited(server: AnyServer, world: dict[str, Any]) -> None:
+    with server.client() as anyone:
+        codes = [anyone.post("/api/auth/token",
+                             data={"username": "chris", "password": "wrong"}).status_code
+                 for _ in range(7)]
+        assert codes[:5] == [401] * 5 and codes[5:] == [429, 429]
+        r = anyone.post("/api/auth/token", data={"username": "chris", "password": "password-chris"})
+        assert r.status_code == 429  # even the right password waits out the window
 
 
-def test_audit_log_records_reads_and_refuses_rewrites(server: LiveServer,
+def test_audit_log_records_reads_and_refuses_rewrites(server: AnyServer,
                                                       world: dict[str, Any]) -> None:
-    from sqlalchemy import create_engine, text
+    from sqlalchemy import text
     from sqlalchemy.exc import DBAPIError
-    url = server.database_url or f"sqlite:///{server.data_dir / 'maghand.sqlite3'}"
-    engine = create_engine(url)
+    engine = database(server)
     with engine.connect() as conn:
         rows = conn.execute(text("SELECT actor, action, target FROM audit_log")).all()
     actors = {(a, act) for a, act, _ in rows}

@@ -7,18 +7,16 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from websockets.sync.client import connect
-
-from tests.server.flow import live_session, new_patient, wait_until
-from tests.server.live_server import LiveServer
+from tests.server.flow import expire_share, live_session, new_patient, wait_until
+from tests.server.in_process import AnyServer
 
 
-def test_marks_during_and_after_a_session(server: LiveServer) -> None:
+def test_marks_during_and_after_a_session(server: AnyServer) -> None:
     with server.client(server.token()) as c:
         patient = new_patient(c, "Mark Example")
         sid = live_session(c, patient["id"])
         wait_until(lambda: c.get(f"/api/sessions/{sid}").json()["live_poses"] > 20)
-        with connect(server.ws_url(f"/api/sessions/{sid}/stream?token={server.token()}")) as ws:
+        with server.connect(f"/api/sessions/{sid}/stream?token={server.token()}") as ws:
             assert json.loads(ws.recv())["event"] == "subscribed"
             now = c.post(f"/api/sessions/{sid}/marks", json={"label": "  pain at 60°  "})
             assert now.status_code == 201, now.text
@@ -63,7 +61,7 @@ def test_marks_during_and_after_a_session(server: LiveServer) -> None:
         assert v.get(f"/api/sessions/{sid}/shares").status_code == 403
 
 
-def test_share_list_shows_state_and_no_token(server: LiveServer) -> None:
+def test_share_list_shows_state_and_no_token(server: AnyServer) -> None:
     with server.client(server.token()) as c:
         patient = new_patient(c, "Share List")
         sid = live_session(c, patient["id"])
@@ -78,8 +76,9 @@ def test_share_list_shows_state_and_no_token(server: LiveServer) -> None:
         assert listed[keep["id"]]["active"] and not listed[gone["id"]]["active"]
         assert listed[gone["id"]]["revoked_at"] is not None
         assert "token" not in json.dumps(list(listed.values()))
-        wait_until(lambda: not {s["id"]: s for s in c.get(f"/api/sessions/{sid}/shares").json()}
-                   [short["id"]]["active"], timeout=20)
+        expire_share(server, short["id"])  # its six seconds passed (the browser test waits)
+        assert not {s["id"]: s for s in c.get(f"/api/sessions/{sid}/shares").json()
+                    }[short["id"]]["active"]
         assert c.get(f"/api/sessions/{sid}", headers={
             "Authorization": f"Bearer {short['token']}"}).status_code == 401
         c.post(f"/api/sessions/{sid}/stop")

@@ -7,15 +7,15 @@ import time
 from typing import Any
 
 import pytest
-from sqlalchemy import create_engine, text
+from sqlalchemy import text
 
-from tests.server.flow import live_session, new_patient, wait_until
+from tests.server.flow import database, live_session, new_patient, wait_until
+from tests.server.in_process import AnyServer
 from tests.server.live_server import LiveServer
 
 
-def stored_frames(server: LiveServer, session_id: str) -> list[int]:
-    url = server.database_url or f"sqlite:///{server.data_dir / 'maghand.sqlite3'}"
-    engine = create_engine(url)
+def stored_frames(server: AnyServer, session_id: str) -> list[int]:
+    engine = database(server)
     with engine.connect() as conn:
         seqs = [r[0] for r in conn.execute(text(
             "SELECT seq FROM raw_frames WHERE recording_id = :id ORDER BY seq"),
@@ -24,7 +24,7 @@ def stored_frames(server: LiveServer, session_id: str) -> list[int]:
     return seqs
 
 
-def test_bad_requests_get_clear_4xx_and_change_nothing(server: LiveServer) -> None:
+def test_bad_requests_get_clear_4xx_and_change_nothing(server: AnyServer) -> None:
     with server.client(server.token()) as c:
         patient = new_patient(c, "Bad Input")
         pid = patient["id"]
@@ -84,7 +84,7 @@ def test_bad_requests_get_clear_4xx_and_change_nothing(server: LiveServer) -> No
         assert c.post(f"/api/sessions/{first['id']}/stop").status_code == 409
 
 
-def test_device_drop_and_reconnect_lose_no_received_frame(server: LiveServer) -> None:
+def test_device_drop_and_reconnect_lose_no_received_frame(server: AnyServer) -> None:
     with server.client(server.token()) as c:
         patient = new_patient(c, "Dropped Link")
         session = c.post("/api/sessions", json={"patient_id": patient["id"],
@@ -105,6 +105,7 @@ def test_device_drop_and_reconnect_lose_no_received_frame(server: LiveServer) ->
     assert seqs == list(range(delivered))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fresh_server", ["sqlite", "postgresql"], indirect=True)
 def test_sigkill_keeps_committed_frames_and_marks_the_session_interrupted(
         fresh_server: LiveServer) -> None:

@@ -15,28 +15,27 @@ import numpy as np
 import pytest
 from bvh import Bvh
 from fhir.resources.R4B.bundle import Bundle
-from websockets.sync.client import connect
 
 from tests.server.flow import calibrated_patient, take, wait_until
-from tests.server.live_server import LiveServer
+from tests.server.in_process import AnyServer
 
 
-def watch(server: LiveServer, session_id: str, token: str, out: list[dict[str, Any]]) -> None:
+def watch(server: AnyServer, session_id: str, token: str, out: list[dict[str, Any]]) -> None:
     """A viewer: every message until the server closes the stream."""
-    with connect(server.ws_url(f"/api/sessions/{session_id}/stream?token={token}")) as ws:
+    with server.connect(f"/api/sessions/{session_id}/stream?token={token}") as ws:
         for text in ws:
             out.append(json.loads(text))
 
 
-def leave_early(server: LiveServer, session_id: str, token: str) -> None:
+def leave_early(server: AnyServer, session_id: str, token: str) -> None:
     """A viewer that leaves after a few poses: the others must not notice."""
-    with connect(server.ws_url(f"/api/sessions/{session_id}/stream?token={token}")) as ws:
+    with server.connect(f"/api/sessions/{session_id}/stream?token={token}") as ws:
         for _ in range(20):
             ws.recv(30)
 
 
 @pytest.fixture(scope="module")
-def finished(server: LiveServer) -> dict[str, Any]:
+def finished(server: AnyServer) -> dict[str, Any]:
     """A calibrated patient, a session of ~4 s watched by three viewers, stopped."""
     token = server.token()
     with server.client(token) as c:
@@ -68,7 +67,7 @@ def finished(server: LiveServer) -> dict[str, Any]:
                 "check": check.json(), "stopped": stopped.json()}
 
 
-def test_wizards_store_calibrations_with_quality(server: LiveServer,
+def test_wizards_store_calibrations_with_quality(server: AnyServer,
                                                  finished: dict[str, Any]) -> None:
     with server.client(finished["token"]) as c:
         patient = c.get(f"/api/patients/{finished['patient']['id']}").json()
@@ -108,7 +107,7 @@ def test_every_viewer_gets_every_pose_in_order(finished: dict[str, Any]) -> None
 
 
 def test_final_estimate_covers_every_frame_and_exports_use_it(
-        server: LiveServer, finished: dict[str, Any]) -> None:
+        server: AnyServer, finished: dict[str, Any]) -> None:
     session = finished["session"]
     n = session["frame_count"]
     assert n > 300
@@ -144,7 +143,7 @@ def test_final_estimate_covers_every_frame_and_exports_use_it(
         assert bundle.entry and len(bundle.entry) >= 4
 
 
-def test_report_and_progress(server: LiveServer, finished: dict[str, Any]) -> None:
+def test_report_and_progress(server: AnyServer, finished: dict[str, Any]) -> None:
     session = finished["session"]
     with server.client(finished["token"]) as c:
         report = c.get(f"/api/sessions/{session['id']}/report").json()
@@ -157,7 +156,7 @@ def test_report_and_progress(server: LiveServer, finished: dict[str, Any]) -> No
     assert session["id"] in json.dumps(progress.json())
 
 
-def test_reestimate_with_another_model(server: LiveServer, finished: dict[str, Any]) -> None:
+def test_reestimate_with_another_model(server: AnyServer, finished: dict[str, Any]) -> None:
     session = finished["session"]
     with server.client(finished["token"]) as c:
         r = c.post(f"/api/sessions/{session['id']}/estimates", json={"model": "dipole"})

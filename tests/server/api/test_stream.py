@@ -10,15 +10,13 @@ import time
 from typing import Any
 
 from websockets.exceptions import ConnectionClosed
-from websockets.sync.client import connect
-from websockets.sync.connection import Connection
 
 from server.live.fanout import IN_FLIGHT
 from tests.server.flow import live_session, new_patient, wait_until
-from tests.server.live_server import LiveServer
+from tests.server.in_process import AnyServer, Socket
 
 
-def drain(ws: Connection, quiet_s: float = 0.5, limit_s: float = 10.0
+def drain(ws: Socket, quiet_s: float = 0.5, limit_s: float = 10.0
           ) -> list[dict[str, Any]]:
     """Every message that arrives until none has come for `quiet_s` (or `limit_s` passed)."""
     got: list[dict[str, Any]] = []
@@ -31,7 +29,7 @@ def drain(ws: Connection, quiet_s: float = 0.5, limit_s: float = 10.0
     return got
 
 
-def next_pose(ws: Connection) -> dict[str, Any]:
+def next_pose(ws: Socket) -> dict[str, Any]:
     """The next pose message (events before it are passed over)."""
     while True:
         message: dict[str, Any] = json.loads(ws.recv(timeout=10))
@@ -40,7 +38,7 @@ def next_pose(ws: Connection) -> dict[str, Any]:
 
 
 def test_an_acknowledging_viewer_is_held_back_but_never_misses_an_event(
-        server: LiveServer) -> None:
+        server: AnyServer) -> None:
     with server.client(server.token()) as c:
         patient = new_patient(c, "Ack Example")
         sid = live_session(c, patient["id"])
@@ -48,8 +46,8 @@ def test_an_acknowledging_viewer_is_held_back_but_never_misses_an_event(
         def poses() -> int:
             return int(c.get(f"/api/sessions/{sid}").json()["live_poses"])
         wait_until(lambda: poses() > 5)
-        url = server.ws_url(f"/api/sessions/{sid}/stream?token={server.token()}")
-        with connect(url) as ws, connect(url) as silent:
+        path = (f"/api/sessions/{sid}/stream?token={server.token()}")
+        with server.connect(path) as ws, server.connect(path) as silent:
             assert json.loads(ws.recv())["event"] == "subscribed"
             assert json.loads(silent.recv())["event"] == "subscribed"
             first = next_pose(ws)
@@ -76,17 +74,17 @@ def test_an_acknowledging_viewer_is_held_back_but_never_misses_an_event(
             assert resumed["seq"] > last + IN_FLIGHT  # a gap: what it missed meanwhile
 
             # the viewer that never acknowledges was not held back
-            silent_seqs = [m["seq"] for m in drain(silent) if "seq" in m]
+            silent_seqs = [m["seq"] for m in drain(silent, limit_s=2.0) if "seq" in m]
             assert silent_seqs and silent_seqs[-1] > first["seq"] + 2 * IN_FLIGHT
         assert c.post(f"/api/sessions/{sid}/stop").status_code == 200
 
 
-def test_a_bad_acknowledgement_is_ignored(server: LiveServer) -> None:
+def test_a_bad_acknowledgement_is_ignored(server: AnyServer) -> None:
     with server.client(server.token()) as c:
         patient = new_patient(c, "Bad Ack Example")
         sid = live_session(c, patient["id"])
-        url = server.ws_url(f"/api/sessions/{sid}/stream?token={server.token()}")
-        with connect(url) as ws:
+        path = (f"/api/sessions/{sid}/stream?token={server.token()}")
+        with server.connect(path) as ws:
             assert json.loads(ws.recv())["event"] == "subscribed"
             for bad in ({"ack": "12"}, {"ack": 1.5}, {"ack": True}, [1, 2], {"other": 1}):
                 ws.send(json.dumps(bad))
@@ -94,7 +92,7 @@ def test_a_bad_acknowledgement_is_ignored(server: LiveServer) -> None:
             first = next_pose(ws)
             time.sleep(1.5)
             try:
-                later = [m["seq"] for m in drain(ws) if "seq" in m]
+                later = [m["seq"] for m in drain(ws, limit_s=2.0) if "seq" in m]
             except ConnectionClosed as exc:  # pragma: no cover - the failure this guards
                 raise AssertionError(f"the server closed the stream: {exc}") from exc
             assert later and later[-1] > first["seq"] + IN_FLIGHT  # not held back

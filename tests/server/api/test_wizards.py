@@ -4,10 +4,10 @@ the environment check reports steel near the bracket; live progress while record
 from __future__ import annotations
 
 from tests.server.flow import new_patient, take, wait_until
-from tests.server.live_server import LiveServer
+from tests.server.in_process import AnyServer
 
 
-def test_wizards_reject_bad_takes_with_the_reason(server: LiveServer) -> None:
+def test_wizards_reject_bad_takes_with_the_reason(server: AnyServer) -> None:
     with server.client(server.token()) as c:
         patient = new_patient(c, "Wizard Rejections")
         pid = patient["id"]
