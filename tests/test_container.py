@@ -139,6 +139,7 @@ def health_check_command() -> list[str]:
     return list(json.loads(rest[rest.index("CMD") + 3:].strip()))
 
 
+@pytest.mark.slow
 def test_the_wheel_the_builder_makes_serves_and_passes_the_health_check(tmp_path: Path) -> None:
     """Build the wheel from only what the builder stage copies, install it away from the
     checkout, run its `maghand` with the image's environment, and run the image's HEALTHCHECK."""

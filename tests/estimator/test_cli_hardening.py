@@ -103,6 +103,7 @@ def test_a_failed_command_keeps_the_old_output_and_leaves_nothing_new(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fit.json", "poses.csv"]
 
 
+@pytest.mark.slow
 def test_ctrl_c_leaves_no_partial_poses(glove: dict[str, Path], tmp_path: Path) -> None:
     """Interrupted at some point of its run: either no poses file or a complete one, never a
     temporary file left behind."""

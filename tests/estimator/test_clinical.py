@@ -15,6 +15,8 @@ from estimator.pipeline import estimate_recording
 from estimator.simulate.motions import clinical_phase
 from estimator.solver import EstimateOptions
 
+pytestmark = pytest.mark.accuracy
+
 
 @pytest.fixture(scope="module")
 def case() -> Case:

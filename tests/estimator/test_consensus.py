@@ -39,6 +39,7 @@ def test_the_median_keeps_the_estimates_that_agree() -> None:
     assert np.all(np.isnan(median_states(np.stack([failed, failed]))))
 
 
+@pytest.mark.accuracy
 def test_four_sensors_fit_two_alternative_rigs(four_on_four: Takes,
                                                four_fingers: Glove) -> None:
     fit, alone = four_on_four.glide_fit, four_on_four.fit
@@ -54,6 +55,7 @@ def test_four_sensors_fit_two_alternative_rigs(four_on_four: Takes,
     assert four_fingers.fit.alternatives == ()  # eight sensors: readings to spare
 
 
+@pytest.mark.accuracy
 def test_the_median_reads_four_sensors_better_than_each_rig(four_on_four: Takes) -> None:
     fit = four_on_four.glide_fit
     assert fit is not None
@@ -99,6 +101,7 @@ def test_the_alternatives_survive_the_fit_file(four_on_four: Takes, tmp_path: Pa
             load_fit(path, list(rig.sensor_ids), list(rig.magnets_on))
 
 
+@pytest.mark.accuracy
 def test_sample_real4x8_on_one_row_of_sensors(shared_data: Path) -> None:
     """An independently made 4/4 glove (bench/rows.py): the median must not cost more than it
     gains, and both rows stay near what they read with the repair's search at the fist's

@@ -58,6 +58,7 @@ def test_the_prior_is_one_sided(example_rig: Rig) -> None:
     assert pull[0] < 1.0 and pull[1] < 4.0
 
 
+@pytest.mark.accuracy
 def test_hyperextended_fingers_are_measured(fitted: tuple[Rig, FitCalibration]) -> None:
     """All MCPs to −30° (PIPs −8°), then the little finger alone to −45°: with the thesis'
     bounds (0…90°, 0…110°) every such frame reads 27–29° off (issue 14)."""
@@ -78,6 +79,7 @@ def test_hyperextended_fingers_are_measured(fitted: tuple[Rig, FitCalibration]) 
     assert abs(angles[deepest, little, 0] - truth[deepest, little, 0]) < 5.0  # 3.9° here
 
 
+@pytest.mark.accuracy
 def test_resting_fingers_are_held_straight(fitted: tuple[Rig, FitCalibration]) -> None:
     """The open hand with noise: the prior keeps the fingers from wandering past straight,
     which the readings near the open hand can hardly tell from straight."""
@@ -100,6 +102,7 @@ def test_the_thesis_method_keeps_the_thesis_bounds(example_rig: Rig) -> None:
     assert EXTENSION_SD[2] == np.inf  # ab/adduction has its own prior, not this one
 
 
+@pytest.mark.accuracy
 def test_a_wide_spread_is_not_pulled_in(fitted: tuple[Rig, FitCalibration]) -> None:
     """Index +22°, middle +4°, ring −14°, little −26° (issue 14's session): the neighbours'
     prior is as tight as a Gaussian σ 4° near 0°, but past 8° it pulls no harder than the

@@ -104,6 +104,7 @@ def test_thesis_methods_solve_one_finger(example_rig: Rig, method: str) -> None:
     assert np.median(_errors(result, sim.truth)) < 0.5
 
 
+@pytest.mark.accuracy
 def test_motion_prior_meets_two_degrees_on_noisy_eight_sensors(example_rig: Rig) -> None:
     """Issue 2's target: 4 fingers, 8 sensors, 0.5 µT noise, exact rig — mean ≤ 2° with the
     prior, where per-frame solves are about 4° off; the segment repair is what gets there."""
@@ -147,6 +148,7 @@ def test_a_segment_is_searched_at_its_worst_fit_and_at_its_strongest_field() -> 
     assert anchor_frames(chi2, signal, 40, 80, 15) == [55]  # 15 frames apart: the same place
 
 
+@pytest.mark.accuracy
 def test_searching_the_strongest_field_finds_branches_the_worst_fit_misses(example_rig: Rig
                                                                           ) -> None:
     """Four fingers on four sensors, exact rig, 0.5 µT noise, sessions with fists: the repair
@@ -165,6 +167,7 @@ def test_searching_the_strongest_field_finds_branches_the_worst_fit_misses(examp
     assert max(both) < 2.5
 
 
+@pytest.mark.accuracy
 def test_abduction_prior_removes_four_by_four_branches(example_rig: Rig) -> None:
     """4 magnets, 4 sensors, 0.5 µT noise, exact rig: without the ab/adduction prior the
     tracker follows branches where a neighbour's ab/adduction stands in for one finger's

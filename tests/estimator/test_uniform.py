@@ -89,6 +89,7 @@ def test_smoothing_bridges_gaps() -> None:
     np.testing.assert_allclose(out[10:30, 0], t[10:30], atol=1e-3)
 
 
+@pytest.mark.accuracy
 def test_auto_returns_the_repaired_estimate_when_the_field_turned(example_rig: Rig) -> None:
     """auto compares the estimated-field pass before its repair and repairs it once kept: the
     poses are those of background='estimated' (repaired), which here differ from unrepaired."""

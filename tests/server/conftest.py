@@ -10,19 +10,11 @@ from pathlib import Path
 import pytest
 
 from tests.server.in_process import AnyServer, InProcessServer
-from tests.server.live_server import LiveServer, new_postgres_database, postgres_available
+from tests.server.live_server import LiveServer, database_url
 
 #: the database backends a real server runs on; both in the slow tier
 BACKENDS = [pytest.param("sqlite", marks=pytest.mark.slow),
             pytest.param("postgresql", marks=pytest.mark.slow)]
-
-
-def database_url(backend: str) -> str | None:
-    if backend == "sqlite":
-        return None
-    if not postgres_available():
-        pytest.skip("no PostgreSQL server answers (set MAGHAND_TEST_POSTGRES; CI starts one)")
-    return new_postgres_database()
 
 
 @pytest.fixture(scope="module", params=["in-process", *BACKENDS])

@@ -50,6 +50,17 @@ def new_postgres_database() -> str:
     return f"{base}/{name}"
 
 
+def database_url(backend: str) -> str | None:
+    """None for SQLite (the server's own file), else a fresh PostgreSQL database; skips the
+    test where no PostgreSQL server answers."""
+    if backend == "sqlite":
+        return None
+    if not postgres_available():
+        import pytest
+        pytest.skip("no PostgreSQL server answers (set MAGHAND_TEST_POSTGRES; CI starts one)")
+    return new_postgres_database()
+
+
 class LiveServer:
     def __init__(self, data_dir: Path, database_url: str | None, **settings: Any) -> None:
         self.data_dir, self.database_url = data_dir, database_url

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import pytest
+
 from bench.common import FOUR, rig_with, toward_wrist
 from estimator.simulate import SimulationOptions, make_motion, simulate
 from estimator.simulate.simulator import draw_glove
 from server.wizards import finish
 
 
+@pytest.mark.slow
 def test_a_bracket_far_from_the_knuckles_is_named_in_the_fit_result() -> None:
     """Four fingers on four sensors 25 mm nearer the wrist than the bench's bracket (like
     sample-real4x8's back row): the fit is made, and its result names the fingers the

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import io
 import os
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -17,7 +18,10 @@ from tests.server.live_server import ADMIN, LiveServer
 sync_api = pytest.importorskip("playwright.sync_api")
 CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking"]
-SHOTS = Path(__file__).resolve().parents[2] / "docs" / "screenshots"
+#: where the browser tests save their screenshots: MAGHAND_SCREENSHOTS=docs/screenshots
+#: refreshes the README's; by default a temporary folder, so a test run changes no tracked file
+SHOTS = Path(os.environ.get("MAGHAND_SCREENSHOTS")
+             or Path(tempfile.gettempdir()) / "maghand-screenshots")
 needs_chromium = pytest.mark.skipif(not os.path.exists(CHROMIUM), reason="no Chromium at /usr/bin")
 
 

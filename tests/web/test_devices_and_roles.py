@@ -16,7 +16,7 @@ from tests.server.flow import calibrated_patient, new_patient, wait_until
 from tests.server.live_server import LiveServer
 from tests.web.browser import Errors, log_in, needs_chromium, open_3d_view, shot, sync_api
 
-pytestmark = needs_chromium
+pytestmark = [needs_chromium, pytest.mark.slow]
 VIEWER = ("viewer1", "viewer-pw-1")
 
 

@@ -29,7 +29,7 @@ from tests.web.browser import (
     wait_for_3d_motion,
 )
 
-pytestmark = needs_chromium
+pytestmark = [needs_chromium, pytest.mark.slow]
 
 
 @pytest.fixture(scope="module")

@@ -8,6 +8,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from estimator.calibration.align import MIN_TURN_DEG, mean_rotation, turn_deg
 from estimator.calibration.iron_fit import fit_iron
@@ -91,6 +92,7 @@ def test_cli_aligns_the_axes_given_the_rig(example_rig: Rig, tmp_path: Path,
     assert "axes_turned_deg" not in json.loads((tmp_path / "plain.json").read_text())
 
 
+@pytest.mark.accuracy
 def test_aligned_axes_bring_the_poses_back(example_rig: Rig) -> None:
     """Four magnets on eight sensors turned 2° (nothing else wrong but iron and noise): the
     turns misread a nearby magnet's field by several µT, which the poses absorb. With the axes

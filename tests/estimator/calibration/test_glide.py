@@ -116,6 +116,7 @@ def test_cli_fit_with_the_glide(real1: Sample, tmp_path: Path) -> None:
     assert read_recording(folder / "glide.csv").n_frames > 1000
 
 
+@pytest.mark.accuracy
 def test_four_fingers_on_four_sensors_use_the_glide(four_on_four: Takes) -> None:
     """4/4-still seed 0, the worst glove with the gesture alone: with the glide its fit reads
     the test recording at about half the error, on the fit's own rig (without the median of

@@ -26,6 +26,7 @@ def live_error(glove: Glove, fit: FitCalibration) -> float:
     return float(np.nanmean(np.abs(angles - glove.test.truth.angles)[:, :, [0, 1, 3]]))
 
 
+@pytest.mark.accuracy
 def test_the_glide_refines_the_rig_the_live_view_runs_on(four_fingers: Glove) -> None:
     fit = four_fingers.fit
     assert fit.live is not None and fit.for_live() is fit.live

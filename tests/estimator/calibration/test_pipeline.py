@@ -21,6 +21,7 @@ from tests.estimator.test_cli import run
 from tests.samples import Sample
 
 
+@pytest.mark.accuracy
 def test_sample_real1_full_pipeline_within_two_degrees(real1: Sample, tmp_path: Path) -> None:
     folder = real1.folder
     iron, fit, poses = tmp_path / "iron.json", tmp_path / "fit.json", tmp_path / "poses.csv"

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from estimator.calibration import refine
 from estimator.calibration.fit import calibrate_fit
@@ -15,6 +16,8 @@ from estimator.rig import Rig
 from estimator.simulate import SimulationOptions, make_motion, simulate
 from estimator.solver import EstimateOptions, EstimateResult
 from tests.helpers import two_rows_of_four
+
+pytestmark = pytest.mark.accuracy
 
 GLOVE = SimulationOptions(noise_ut=0.5, earth_field_ut=48.0, caliper_error_mm=3.0,
                           sensor_error_mm=0.5, magnet_offset_mm=3.0, remanence_scale=0.96, seed=1)

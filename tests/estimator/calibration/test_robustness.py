@@ -34,6 +34,7 @@ ONE_FINGER = default_priors(1)
 @pytest.mark.parametrize(("priors", "shrink"), [(ONE_FINGER, 0.6),
                                                 (replace(ONE_FINGER, mcp_m=0.002, bone_m=0.002,
                                                          magnet_m=0.003), 0.25)])
+@pytest.mark.accuracy
 def test_self_calibration_shrinks_injected_caliper_errors(example_rig: Rig, priors: Priors,
                                                           shrink: float) -> None:
     rig = replace(example_rig, magnets_on=("index",))
@@ -56,6 +57,7 @@ def test_self_calibration_shrinks_injected_caliper_errors(example_rig: Rig, prio
     assert report["index_magnet_dorsal_mm"]["sd"] < report["index_magnet_dorsal_mm"]["prior_sd"]
 
 
+@pytest.mark.accuracy
 def test_self_calibration_places_the_sensors_with_four_fingers(example_rig: Rig,
                                                                tmp_path: Path) -> None:
     """Four magnets, eight sensors whose bracket positions are off by up to 0.5 mm: the fit

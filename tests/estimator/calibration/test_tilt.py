@@ -50,6 +50,7 @@ def error(rig: Rig, fit: FitCalibration, test: Simulation) -> float:
     return float(np.nanmean(np.abs(poses.angles - test.truth.angles)[:, :, [0, 1, 3]]))
 
 
+@pytest.mark.accuracy
 def test_the_glide_finds_a_tilted_magnet() -> None:
     rig, fit, held, test = takes(TILTED)
     true = np.degrees(axis_tilt(np.array(draw_glove(one_finger(), TILTED).magnet_axis["index"])))
@@ -75,6 +76,7 @@ def test_an_untilted_magnet_keeps_the_rigs_axis() -> None:
     assert fit.fingers == held.fingers
 
 
+@pytest.mark.accuracy
 def test_a_small_tilt_is_held(monkeypatch: pytest.MonkeyPatch) -> None:
     """A fitted tilt under MIN_TILT_DEG is redone with the axis held, and the file says so
     (the threshold raised here so that this glove's tilt falls under it)."""

@@ -101,6 +101,7 @@ def roundtrip(helper: Any, tmp_path: Path) -> Any:
     return run
 
 
+@pytest.mark.slow
 def test_an_inlet_on_this_machine_receives_every_pose(roundtrip: Any) -> None:
     messages = pose_messages(8)
     got = roundtrip({"recording_id": "rec-lsl-1", "fingers": FINGERS, "rate_hz": 120.0,
@@ -132,6 +133,7 @@ def test_an_inlet_on_this_machine_receives_every_pose(roundtrip: Any) -> None:
     assert got["found_after_close"] == 0  # the stream leaves the network with the session
 
 
+@pytest.mark.slow
 def test_a_live_session_with_maghand_lsl_is_an_lsl_stream(helper: Any, tmp_path: Path) -> None:
     """The wiring: MAGHAND_LSL=1, a session on the simulated glove (index finger, 100 Hz), an
     inlet in another process; the stream ends with the session."""

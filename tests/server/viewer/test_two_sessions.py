@@ -15,6 +15,8 @@ from tests.server.flow import new_patient, wait_until
 from tests.server.live_server import LiveServer
 from tests.server.viewer.client import JOINTS, collect, open_viewer
 
+pytestmark = pytest.mark.slow  # a real server: the 3D view's proxy needs a socket
+
 BLE = "ble-aabbcc000001"
 
 

@@ -17,6 +17,12 @@ from tests.server.viewer.client import JOINTS, PROTOCOL, decode, open_viewer
 
 
 @pytest.fixture(scope="module")
+def server(live_server: LiveServer) -> LiveServer:
+    """The 3D view's proxy is a WebSocket relay to viser's own port: a real server."""
+    return live_server
+
+
+@pytest.fixture(scope="module")
 def world(server: LiveServer) -> dict[str, Any]:
     """Session A (stopped, shared), session B (running), a revoked share of B."""
     admin = server.token()
