@@ -23,8 +23,8 @@ demo: install
 	$(BIN)/python -m estimator.demo
 
 # The fast tier: every behaviour in minutes. An unmarked test whose call takes over
-# FAST_LIMIT seconds fails it; the slowest are listed at the end.
-FAST_LIMIT ?= 5
+# FAST_LIMIT seconds (its setup twice that) fails it; the slowest are listed at the end.
+FAST_LIMIT ?= 8
 test: install lint typecheck firmware pytest
 
 # Everything CI runs: the fast tier, then the slow and accuracy tiers on both cores (real

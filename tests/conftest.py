@@ -20,14 +20,14 @@ SHARED = Path(os.environ.get("MAGHAND_SHARED", ROOT.parent / "shared"))
 SOURCES = ["own", "shared"]
 #: how many times --fast-limit a fast-tier test's setup may take (a module's shared server,
 #: glove or calibration is built once in the first test's setup)
-SETUP_ALLOWANCE = 3.0
+SETUP_ALLOWANCE = 2.0
 TIER_MARKERS = ("slow", "accuracy")
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:
     parser.addoption("--fast-limit", type=float, default=0.0, metavar="SECONDS",
                      help="fail a test without a slow or accuracy marker whose call takes "
-                          "longer than this (its setup: 3 times this); 0: off. `make test` "
+                          "longer than this (its setup: twice this); 0: off. `make test` "
                           "sets it")
 
 

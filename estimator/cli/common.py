@@ -55,4 +55,6 @@ def read_with_progress(path: str, rig: Rig | None, quiet: bool) -> Recording:
         def update(characters: int) -> None:
             bar.update(characters)
 
-        return read_recording(path, rig, update)
+        recording = read_recording(path, rig, update)
+        bar.refresh()  # a read shorter than the bar's redraw interval still shows it finished
+        return recording

@@ -74,6 +74,7 @@ def test_the_median_reads_four_sensors_better_than_each_rig(four_on_four: Takes)
     assert 0.4 < float(np.median(result.residual_ut)) < 1.5, np.median(result.residual_ut)
 
 
+@pytest.mark.slow  # the 4/4 fit with its glide takes 20 s
 def test_the_alternatives_survive_the_fit_file(four_on_four: Takes, tmp_path: Path) -> None:
     fit = four_on_four.glide_fit
     assert fit is not None
@@ -118,6 +119,7 @@ def test_sample_real4x8_on_one_row_of_sensors(shared_data: Path) -> None:
     assert max(median) < 4.6 and np.mean(median) <= np.mean(alone) + 0.1, (median, alone)
 
 
+@pytest.mark.slow  # the 4/4 fit with its glide takes 20 s
 def test_estimate_on_the_command_line_says_it_took_the_median(four_on_four: Takes,
                                                               tmp_path: Path) -> None:
     fit = four_on_four.glide_fit

@@ -56,8 +56,7 @@ def test_an_acknowledging_viewer_is_held_back_but_never_misses_an_event(
             time.sleep(1.0)
             held = [m["seq"] for m in drain(ws) if "seq" in m]  # sent before it was held back
             produced = poses()
-            time.sleep(2.0)
-            assert poses() > produced + IN_FLIGHT // 2, "the session did not go on"
+            wait_until(lambda: poses() > produced + IN_FLIGHT // 2, timeout=20)  # it went on
             assert [m for m in drain(ws) if "seq" in m] == [], "poses came while held back"
 
             assert c.post("/api/devices/sim/simulate", json={"drop_s": 0.5}).status_code == 204

@@ -31,7 +31,9 @@ def test_wizards_reject_bad_takes_with_the_reason(server: AnyServer) -> None:
         r = c.post("/api/calibrations", json={"kind": "gesture", "patient_id": pid,
                                               "device_id": "sim"})
         gid = r.json()["id"]
-        wait_until(lambda: c.get(f"/api/calibrations/{gid}").json()["progress"]["frames"] > 100)
+        # the rest phase is the glove's first 2 s: poll often, so the take stops inside it
+        wait_until(lambda: c.get(f"/api/calibrations/{gid}").json()["progress"]["frames"] > 100,
+                   every=0.02)
         r = c.post(f"/api/calibrations/{gid}/finish")  # the fit runs in the background
         assert r.status_code == 202 and r.json()["state"] == "fitting", r.text
         ended = wait_until(lambda: c.get(f"/api/calibrations/{gid}").json()
