@@ -11,7 +11,7 @@ from sqlalchemy import inspect, text
 
 from server.storage.db import Database, migrate
 from server.storage.models import Base
-from tests.server.conftest import database_url
+from tests.server.live_server import database_url
 
 
 @pytest.mark.parametrize("backend", ["sqlite", "postgresql"])
