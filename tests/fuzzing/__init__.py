@@ -48,7 +48,7 @@ from estimator.simulate import SimulationOptions, make_motion, simulate
 READ_LIMIT_S = 2.0
 #: A command gets this long on the fuzzers' small inputs (estimate ≈ 0.1 s, calibrate fit ≈ 2 s).
 CLI_LIMIT_S = 20.0
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 class Hang(BaseException):
