@@ -3,7 +3,7 @@ costs data).
 
 Each target turns the fuzzer's bytes into one input (a file for a reader; for a command, the
 file of one of its input slots, or its argument list) and checks the invariant of
-tests/fuzzing.py: a reader returns a sound result or raises InputError naming the file; a
+tests/fuzzing/: a reader returns a sound result or raises InputError naming the file; a
 command exits 0 with complete outputs or 2 with one line naming the file or option; nothing
 else is raised, nothing hangs, no input changes, no partial output stays. Every distinct
 violation's first input goes to bench/fuzz-findings/ (TARGET-KIND-HASH.bin, and .txt saying
@@ -11,8 +11,9 @@ what broke); `--replay FILE` runs a saved input again.
 
 The engine is atheris (libFuzzer on Python coverage of the estimator package) when it is
 installed (`pip install -e '.[fuzz]'`), else Hypothesis generating the same targets' inputs
-from the structured strategies of tests/fuzzing.py. Targets run one after another, each in
-its own process with a memory cap, and share --seconds of wall time (default 60).
+from the structured strategies of tests/fuzzing/strategies.py. Targets run one after
+another, each in its own process with a memory cap, and share --seconds of wall time
+(default 60).
 
     .venv/bin/python bench/fuzz.py                       # all targets, 60 s in all
     .venv/bin/python bench/fuzz.py --seconds 20 --targets load_rig,cli_estimate

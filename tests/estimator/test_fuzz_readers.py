@@ -1,8 +1,8 @@
 """Property-based fuzzing of every reader and of the command line (issue 12: bad input never
 costs data).
 
-Valid files of every kind (tests/fuzzing.py) are mutated the ways real files go wrong: wrong
-types, missing keys, huge, NaN, infinite and negative numbers, unicode, a BOM, semicolons,
+Valid files of every kind (tests/fuzzing/seeds.py) are mutated the ways real files go wrong:
+wrong types, missing keys, huge, NaN, infinite and negative numbers, unicode, a BOM, semicolons,
 truncated lines, binary bytes, deep nesting. Each reader must return a sound result or raise
 InputError naming the file, quickly and without touching it; each command must exit 0 with
 complete outputs or exit 2 with one line naming the file or option, and leave its inputs
