@@ -12,7 +12,6 @@ from hypothesis import strategies as st
 
 from tests.fuzzing.seeds import csv_text
 
-#: JSON text that stands where a value was: wrong types, extreme numbers, deep nesting.
 #: JSON values that break readers: wrong types, extreme numbers, odd strings (plain lists:
 #: bench/fuzz.py's structure-aware mutator draws from them too).
 JSON_TOKENS = ["NaN", "Infinity", "-Infinity", "1e999", "-1e999", "1e308", "-1e308", "0", "-0", "-1",
