@@ -29,10 +29,11 @@ from server.api import (
     stream,
     users,
 )
-from server.api.users import create_user
+from server.api.errors import register as register_errors
 from server.devices.registry import make_devices
 from server.live.manager import Manager
 from server.security import LoginLimiter
+from server.services.users import create_user
 from server.settings import Settings
 from server.storage import models
 from server.storage.db import Database, migrate
@@ -115,6 +116,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         log.warning("integrity error: %s", exc.orig)
         return JSONResponse({"detail": "the request conflicts with stored data (it changed "
                              "meanwhile); try again"}, status_code=409)
+
+    register_errors(app)  # the domain errors' statuses
 
     @app.exception_handler(HTTPException)
     async def http_error(_: Request, exc: HTTPException) -> JSONResponse:

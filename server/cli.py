@@ -83,7 +83,8 @@ def _has_users(settings: Any) -> bool:
 
 
 def run_create_admin(args: argparse.Namespace) -> int:
-    from server.api.users import create_user
+    from server.errors import DomainError
+    from server.services.users import create_user
     from server.storage.db import Database, migrate
     settings = _settings(args)
     password = args.password or settings.admin_password or secrets.token_urlsafe(12)
@@ -94,12 +95,11 @@ def run_create_admin(args: argparse.Namespace) -> int:
     db = Database(settings.url)
     try:
         migrate(db.engine)
-        from fastapi import HTTPException
         try:
             with db.session() as s:
                 create_user(s, args.username, password, "admin")
-        except HTTPException as exc:
-            print(f"maghand: error: {exc.detail}", file=sys.stderr)
+        except DomainError as exc:
+            print(f"maghand: error: {exc.message}", file=sys.stderr)
             return EXIT_BAD_INPUT
     finally:
         db.close()

@@ -5,15 +5,14 @@ from __future__ import annotations
 
 from typing import Any
 
-from fastapi import APIRouter, HTTPException, status
+from fastapi import APIRouter, status
 
 from server.api.deps import ManagerDep, SettingsDep, UserDep
 from server.devices.base import Device
 from server.devices.ble import BleGlove
-from server.devices.scan import BluetoothUnavailable
 from server.devices.simulated import SimulatedGlove
-from server.live.manager import Busy, DeviceExists, Manager
-from server.live.rate import ConnectFailed
+from server.errors import Conflict, NotFound
+from server.live.manager import Manager
 from server.schemas import (
     BleDeviceCreate,
     CheckRead,
@@ -24,20 +23,15 @@ from server.schemas import (
     FoundDevice,
     ScanRead,
 )
-from server.storage import models
+from server.services.access import may_control_devices
 
 router = APIRouter(prefix="/api/devices", tags=["devices"])
-
-
-def _may_control(user: models.User) -> None:
-    if user.role == "viewer":
-        raise HTTPException(status.HTTP_403_FORBIDDEN, "a viewer may not control devices")
 
 
 def _device(manager: Manager, device_id: str) -> Device:
     device = manager.devices.get(device_id)
     if device is None:
-        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no device '{device_id}'")
+        raise NotFound(f"no device '{device_id}'")
     return device
 
 
@@ -51,11 +45,8 @@ async def add_ble_device(body: BleDeviceCreate, user: UserDep,
                          manager: ManagerDep) -> dict[str, Any]:
     """Add the BLE glove at `address` (from a scan) as device ble-<address>; it is kept until the
     server stops. `legacy`: the thesis' RFduino glove."""
-    _may_control(user)
-    try:
-        glove = manager.add_ble(body.address, body.name, body.legacy)
-    except DeviceExists as exc:
-        raise HTTPException(status.HTTP_409_CONFLICT, str(exc)) from exc
+    may_control_devices(user)
+    glove = manager.add_ble(body.address, body.name, body.legacy)  # DeviceExists: 409
     return manager.describe_device(glove)
 
 
@@ -64,13 +55,10 @@ async def scan_ble(user: UserDep, manager: ManagerDep, settings: SettingsDep,
                    body: DeviceScan | None = None) -> ScanRead:
     """Listen for gloves advertising the MagHand or the RFduino service, strongest first;
     503 when this server has no Bluetooth."""
-    _may_control(user)
+    may_control_devices(user)
     timeout = body.timeout_s if body is not None and body.timeout_s is not None \
         else settings.ble_scan_timeout_s
-    try:
-        heard = await manager.scan(timeout)
-    except BluetoothUnavailable as exc:
-        raise HTTPException(status.HTTP_503_SERVICE_UNAVAILABLE, str(exc)) from exc
+    heard = await manager.scan(timeout)  # BluetoothUnavailable: 503
     return ScanRead(found=[FoundDevice(address=f.address, name=f.name, rssi_dbm=f.rssi_dbm,
                                        legacy=f.legacy, device_id=device_id)
                            for f, device_id in heard])
@@ -91,14 +79,9 @@ async def check_device(device_id: str, user: UserDep, manager: ManagerDep,
                        body: DeviceCheck | None = None) -> CheckRead:
     """Connect the device, read frames for `seconds`, disconnect: frames per wall second,
     frames missing by sequence number, the BLE signal. 409 while a recording uses it."""
-    _may_control(user)
+    may_control_devices(user)
     device = _device(manager, device_id)
-    try:
-        result = await manager.check(device, (body or DeviceCheck()).seconds)
-    except Busy as exc:
-        raise HTTPException(status.HTTP_409_CONFLICT, str(exc)) from exc
-    except ConnectFailed as exc:
-        raise HTTPException(status.HTTP_503_SERVICE_UNAVAILABLE, str(exc)) from exc
+    result = await manager.check(device, (body or DeviceCheck()).seconds)  # Busy, ConnectFailed
     return CheckRead(device_id=device.id, status=str(result.status), frames=result.frames,
                      rate_hz=round(result.rate_hz, 2), lost=result.lost,
                      signal_dbm=device.rssi_dbm if isinstance(device, BleGlove) else None,
@@ -110,10 +93,10 @@ def control_simulation(device_id: str, body: DeviceControl, user: UserDep,
                        manager: ManagerDep) -> None:
     """Simulated glove only: drop the link for a while, put steel near the bracket
     (disturbance_uT) or a phone (interference_uT: extra noise)."""
-    _may_control(user)
+    may_control_devices(user)
     device = _device(manager, device_id)
     if not isinstance(device, SimulatedGlove):
-        raise HTTPException(status.HTTP_409_CONFLICT, f"device '{device_id}' is not simulated")
+        raise Conflict(f"device '{device_id}' is not simulated")
     if body.drop_s is not None:
         device.drop(body.drop_s)
     if body.disturbance_uT is not None:

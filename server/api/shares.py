@@ -5,35 +5,25 @@ from __future__ import annotations
 
 import asyncio
 import html
-from datetime import UTC, datetime
 
-from fastapi import APIRouter, HTTPException, Request, status
+from fastapi import APIRouter, status
 from fastapi.responses import HTMLResponse
 
-from server.api.deps import DbDep, ManagerDep, UserDep, active_share, changeable_recording
+from server.api.deps import DatabaseDep, DbDep, ManagerDep, UserDep
 from server.audit import audit
-from server.storage import models
-from server.storage.db import Database
+from server.errors import Unauthorized
+from server.services.access import SHARE_GONE, active_share
+from server.services.sessions import revoke_share
 
 router = APIRouter(tags=["shares"])
 
 
 @router.delete("/api/shares/{share_id}", status_code=status.HTTP_204_NO_CONTENT)
-async def revoke(share_id: str, request: Request, user: UserDep, manager: ManagerDep) -> None:
+async def revoke(share_id: str, database: DatabaseDep, user: UserDep,
+                 manager: ManagerDep) -> None:
     """Revoked in the database first, then its open viewers are closed (on the event loop,
     where the hub lives)."""
-    database: Database = request.app.state.db
-
-    def store() -> None:
-        with database.session() as db:
-            share = db.get(models.Share, share_id)
-            if share is None:
-                raise HTTPException(status.HTTP_404_NOT_FOUND, f"no share '{share_id}'")
-            changeable_recording(db, user, share.recording_id)  # 404 / 403 as for the session
-            if share.revoked_at is None:
-                share.revoked_at = datetime.now(UTC)
-                audit(db, user.username, "revoke", f"share:{share.id}")
-    await asyncio.to_thread(store)
+    await asyncio.to_thread(revoke_share, database, user, share_id)
     manager.hub.close("revoked", share_id=share_id)
 
 
@@ -57,7 +47,7 @@ VIEW_PAGE = """<!doctype html>
 def view(token: str, db: DbDep) -> HTMLResponse:
     share = active_share(db, token)
     if share is None:
-        raise HTTPException(status.HTTP_401_UNAUTHORIZED, "the share link has expired or was revoked")
+        raise Unauthorized(SHARE_GONE)
     audit(db, f"share:{share.id}", "view", f"session:{share.recording_id}")
     return HTMLResponse(VIEW_PAGE.format(token=html.escape(token),
                                          session=html.escape(share.recording_id)))

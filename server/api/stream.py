@@ -7,29 +7,26 @@ import contextlib
 import json
 from datetime import datetime
 
-from fastapi import APIRouter, HTTPException, WebSocket, WebSocketDisconnect
+from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
-from server.api.access import refuse, still_shared, watching, websocket_token
+from server.api.access import refuse, websocket_token
+from server.api.deps import DatabaseDep, ManagerDep, SettingsDep
+from server.errors import DomainError
 from server.live.fanout import CLOSE, deliver
-from server.live.manager import Manager
-from server.settings import Settings
-from server.storage.db import Database
+from server.services.access import still_shared, watching
 
 router = APIRouter(tags=["sessions"])
 
 
 @router.websocket("/api/sessions/{session_id}/stream")
-async def stream(websocket: WebSocket, session_id: str, token: str | None = None) -> None:
+async def stream(websocket: WebSocket, session_id: str, db: DatabaseDep, settings: SettingsDep,
+                 manager: ManagerDep, token: str | None = None) -> None:
     """Auth by `?token=` (a user or share token) or an Authorization header. A refused
     handshake gets an HTTP answer with api.md's status (401 bad or expired token, 404 no such
     session) and a JSON `detail`. A share viewer is closed (code 4401) when its share is
     revoked or expires. A viewer may send `{"ack": seq}` now and then, the last pose it has
     shown; it then gets no new pose while fanout.IN_FLIGHT sent are unacknowledged (the poses
     meanwhile are missed: a gap in seq)."""
-    app = websocket.app
-    db: Database = app.state.db
-    settings: Settings = app.state.settings
-    manager: Manager = app.state.manager
     token = websocket_token(websocket, token)
 
     def authorise() -> tuple[str | None, datetime | None, str]:
@@ -38,7 +35,7 @@ async def stream(websocket: WebSocket, session_id: str, token: str | None = None
             return caller.share_id, caller.expires_at, rec.state
     try:
         share_id, expires_at, state = await asyncio.to_thread(authorise)
-    except HTTPException as exc:
+    except DomainError as exc:
         await refuse(websocket, exc)
         return
     await websocket.accept()

@@ -2,26 +2,15 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, HTTPException, status
-from sqlalchemy import select
-from sqlalchemy.orm import Session
+from fastapi import APIRouter, status
 
 from server.api.deps import AdminDep, DbDep, UserDep
 from server.audit import audit
 from server.schemas import Me, UserCreate, UserRead
-from server.security import hash_password
+from server.services import users
 from server.storage import models
 
 router = APIRouter(prefix="/api/users", tags=["users"])
-
-
-def create_user(db: Session, username: str, password: str, role: str) -> models.User:
-    if db.scalars(select(models.User).where(models.User.username == username)).first():
-        raise HTTPException(status.HTTP_409_CONFLICT, f"user name '{username}' is taken")
-    user = models.User(username=username, password_hash=hash_password(password), role=role)
-    db.add(user)
-    db.flush()
-    return user
 
 
 @router.get("/me", response_model=Me)
@@ -31,7 +20,7 @@ def me(user: UserDep) -> Me:
 
 @router.post("", response_model=UserRead, status_code=status.HTTP_201_CREATED)
 def add_user(body: UserCreate, admin: AdminDep, db: DbDep) -> models.User:
-    user = create_user(db, body.username, body.password, body.role)
+    user = users.create_user(db, body.username, body.password, body.role)
     audit(db, admin.username, "create", f"user:{user.id}", f"{body.username} as {body.role}")
     return user
 
@@ -39,4 +28,4 @@ def add_user(body: UserCreate, admin: AdminDep, db: DbDep) -> models.User:
 @router.get("", response_model=list[UserRead])
 def list_users(admin: AdminDep, db: DbDep) -> list[models.User]:
     audit(db, admin.username, "read", "users")
-    return list(db.scalars(select(models.User).order_by(models.User.username)))
+    return users.list_users(db)

@@ -13,12 +13,13 @@ from bleak.exc import BleakError
 
 from server.devices.ble import BleakBackends, scanner_args
 from server.devices.protocol import LEGACY_SERVICE_UUID, SERVICE_UUID
+from server.errors import Unavailable
 
 #: how much longer than its own timeout a scan may take before the stack counts as hung (s)
 STACK_GRACE_S = 10.0
 
 
-class BluetoothUnavailable(RuntimeError):
+class BluetoothUnavailable(Unavailable):
     """This machine cannot scan: no adapter, or no Bluetooth service (BlueZ over D-Bus)."""
 
 

@@ -13,6 +13,7 @@ from sqlalchemy import select, update
 from server.devices.base import Activity, Device
 from server.devices.ble import BleGlove
 from server.devices.scan import Found, load_backends, scan
+from server.errors import Conflict
 from server.jobs.estimate import Jobs
 from server.live.fanout import Hub
 from server.live.lsl import device_rate, start_outlet
@@ -25,11 +26,11 @@ from server.storage.db import Database
 log = logging.getLogger("maghand.live")
 
 
-class Busy(Exception):
+class Busy(Conflict):
     """The device is used by another recording, or being checked; the message says which."""
 
 
-class DeviceExists(Exception):
+class DeviceExists(Conflict):
     """A device with that id is registered already."""
 
 

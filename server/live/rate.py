@@ -11,6 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from server.devices.base import Device, DeviceStatus
+from server.errors import Unavailable
 
 log = logging.getLogger("maghand.live")
 
@@ -49,7 +50,7 @@ class RateMeter:
         return count / max(covered, self._width)
 
 
-class ConnectFailed(RuntimeError):
+class ConnectFailed(Unavailable):
     """The device could not be connected for a check."""
 
 

@@ -12,17 +12,17 @@ from typing import Any
 
 import viser
 import websockets
-from fastapi import APIRouter, HTTPException, WebSocket, WebSocketDisconnect, status
+from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 from fastapi.responses import HTMLResponse
 from websockets.asyncio.client import ClientConnection
 
-from server.api.access import refuse, still_shared, watching, websocket_token
+from server.api.access import refuse, websocket_token
+from server.api.deps import DatabaseDep, ManagerDep, SettingsDep, ViewerDep
+from server.errors import Conflict, DomainError, Malformed
 from server.live.calibrated import load_inputs
 from server.live.fanout import CLOSE, Subscriber
-from server.live.manager import Manager
-from server.settings import Settings
-from server.storage.db import Database
-from server.viewer.bridge import ViewerBridge, build_scene
+from server.services.access import still_shared, watching
+from server.viewer.bridge import build_scene
 from server.viewer.hand import HandGeometry, angles_of, hand_geometry
 
 router = APIRouter(tags=["viewer"])
@@ -52,16 +52,13 @@ def viewer_page(session_id: str) -> HTMLResponse:
 
 
 @router.websocket("/viewer/{session_id}/ws")
-async def viewer_socket(websocket: WebSocket, session_id: str, token: str | None = None) -> None:
+async def viewer_socket(websocket: WebSocket, session_id: str, db: DatabaseDep,
+                        settings: SettingsDep, manager: ManagerDep, bridge: ViewerDep,
+                        token: str | None = None) -> None:
     """Auth as the live stream's (a user or this session's share token, `?token=` or an
     Authorization header); refused → an HTTP denial (401/404) at the handshake. Then frames
     are proxied both ways to viser with the client's `viser-v<version>` subprotocol. A share
     viewer is closed (4401) when its share is revoked or expires."""
-    app = websocket.app
-    db: Database = app.state.db
-    settings: Settings = app.state.settings
-    manager: Manager = app.state.manager
-    bridge: ViewerBridge = app.state.viewer
     token = websocket_token(websocket, token)
 
     def authorise() -> tuple[str | None, datetime | None, HandGeometry]:
@@ -70,18 +67,17 @@ async def viewer_socket(websocket: WebSocket, session_id: str, token: str | None
             try:
                 rig = load_inputs(s, rec.profile_id, None, None).rig
             except LookupError as exc:
-                raise HTTPException(status.HTTP_409_CONFLICT, str(exc)) from exc
+                raise Conflict(str(exc)) from exc
             return caller.share_id, caller.expires_at, hand_geometry(rig)
     try:
         share_id, expires_at, hand = await asyncio.to_thread(authorise)
-    except HTTPException as exc:
+    except DomainError as exc:
         await refuse(websocket, exc)
         return
     offered = [p for p in websocket.scope.get("subprotocols", []) if p.startswith("viser-v")]
     if not offered:
-        await refuse(websocket, HTTPException(
-            status.HTTP_400_BAD_REQUEST, "the viser client's 'viser-v<version>' subprotocol "
-            "is missing"))
+        await refuse(websocket, Malformed("the viser client's 'viser-v<version>' "
+                                          "subprotocol is missing"))
         return
     nonce, client_future = bridge.expect()
     try:

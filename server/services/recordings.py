@@ -1,21 +1,23 @@
-"""Starting a recording on a device, shared by live sessions and the calibration wizards."""
+"""Starting and stopping a recording on a device, shared by live sessions and the calibration
+wizards."""
 
 from __future__ import annotations
 
 import asyncio
 from typing import Any
 
-from fastapi import HTTPException, status
 from sqlalchemy import update
 from sqlalchemy.orm import Session
 
 from estimator.solver import EstimateOptions
 from estimator.streaming import StreamingEstimator
-from server.api.deps import changeable_patient, changeable_recording
 from server.audit import audit
 from server.devices.base import Activity
+from server.errors import Conflict, Invalid, NotFound, Unavailable
 from server.live.calibrated import latest_calibration, latest_profile, load_inputs
 from server.live.manager import Busy, Manager
+from server.services.access import changeable_patient, changeable_recording
+from server.states import EstimateKind, EstimateState, RecordingState
 from server.storage import models
 from server.storage.db import Database
 
@@ -31,22 +33,20 @@ def _prepare(db: Database, manager: Manager, user: models.User, kind: str, patie
     with db.session() as s:
         patient = changeable_patient(s, user, patient_id)
         if device is None:
-            raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT,
-                                f"device_id: no device '{device_id}' (GET /api/devices)")
+            raise Invalid(f"device_id: no device '{device_id}' (GET /api/devices)")
         busy = manager.device_busy(device_id)
         if busy:
-            raise HTTPException(status.HTTP_409_CONFLICT, busy)
+            raise Conflict(busy)
         profile = latest_profile(s, patient.id)
         if profile is None and kind != "iron":
-            raise HTTPException(status.HTTP_409_CONFLICT, "the patient has no hand profile yet: "
-                                f"enter the caliper dimensions (PUT /api/patients/{patient.id}/rig)")
+            raise Conflict("the patient has no hand profile yet: "
+                           f"enter the caliper dimensions (PUT /api/patients/{patient.id}/rig)")
         if profile is not None:
             rig_sensors = [x["id"] for x in profile.rig["sensors"]]
             missing = [x for x in rig_sensors if x not in device.sensor_ids]
             if missing:
-                raise HTTPException(status.HTTP_409_CONFLICT,
-                                    f"device '{device_id}' has no sensor {', '.join(missing)} of "
-                                    "the patient's rig")
+                raise Conflict(f"device '{device_id}' has no sensor {', '.join(missing)} of "
+                               "the patient's rig")
         chosen: dict[str, str | None] = {}
         for key, cal_kind, given in (("iron_id", "iron", iron_id), ("fit_id", "fit", fit_id)):
             if given:
@@ -73,7 +73,8 @@ def _prepare(db: Database, manager: Manager, user: models.User, kind: str, patie
             estimator = StreamingEstimator(inputs.rig, list(device.sensor_ids),
                                            EstimateOptions(model=model, prior="filter"),  # type: ignore[arg-type]
                                            iron=inputs.iron, fit=inputs.fit)
-            est = models.Estimate(recording_id=rec.id, kind="live", state="running", model=model,
+            est = models.Estimate(recording_id=rec.id, kind=EstimateKind.LIVE,
+                                  state=EstimateState.RUNNING, model=model,
                                   profile_id=rec.profile_id, iron_id=rec.iron_id,
                                   fit_id=rec.fit_id, fingers=list(estimator.fingers))
             s.add(est)
@@ -85,26 +86,25 @@ def _prepare(db: Database, manager: Manager, user: models.User, kind: str, patie
 
 
 def check_calibration(s: Session, patient_id: str, key: str, kind: str, cal_id: str) -> str:
-    """A calibration named in a request must be the patient's and of the right kind (422)."""
+    """A calibration named in a request must be the patient's and of the right kind (Invalid)."""
     cal = s.get(models.Calibration, cal_id)
     if cal is None or cal.patient_id != patient_id or cal.kind != kind:
-        raise HTTPException(status.HTTP_422_UNPROCESSABLE_CONTENT,
-                            f"{key}: no {kind} calibration '{cal_id}' of this patient")
+        raise Invalid(f"{key}: no {kind} calibration '{cal_id}' of this patient")
     return cal_id
 
 
 async def stop_recording(db: Database, manager: Manager, user: models.User, rec_id: str,
                          kinds: tuple[str, ...], what: str) -> str:
-    """Stop a running recording the caller may change (404 / 403 / 409 otherwise); its kind."""
+    """Stop a running recording the caller may change (NotFound / Forbidden / Conflict
+    otherwise); its kind."""
     def check() -> str:
         with db.session() as s:
             rec = changeable_recording(s, user, rec_id,
                                        kind=kinds[0] if len(kinds) == 1 else None)
             if rec.kind not in kinds:
-                raise HTTPException(status.HTTP_404_NOT_FOUND, f"no {what} '{rec_id}'")
+                raise NotFound(f"no {what} '{rec_id}'")
             if rec.id not in manager.running:
-                raise HTTPException(status.HTTP_409_CONFLICT,
-                                    f"{what} '{rec_id}' is not running ({rec.state})")
+                raise Conflict(f"{what} '{rec_id}' is not running ({rec.state})")
             audit(s, user.username, "stop", f"{rec.kind}:{rec.id}")
             return rec.kind
     kind = await asyncio.to_thread(check)
@@ -125,11 +125,10 @@ async def begin_recording(db: Database, manager: Manager, user: models.User, kin
                             keep_frames=kind != "session")
     except Busy as exc:
         await asyncio.to_thread(_abandon, db, rec_id, "the device was taken by another recording")
-        raise HTTPException(status.HTTP_409_CONFLICT, f"device '{device_id}' is in use") from exc
+        raise Conflict(f"device '{device_id}' is in use") from exc
     except Exception as exc:
         await asyncio.to_thread(_abandon, db, rec_id, f"the device failed to start: {exc}")
-        raise HTTPException(status.HTTP_503_SERVICE_UNAVAILABLE,
-                            f"device '{device_id}' could not start: {exc}") from exc
+        raise Unavailable(f"device '{device_id}' could not start: {exc}") from exc
     return rec_id
 
 
@@ -138,7 +137,7 @@ def _abandon(db: Database, rec_id: str, message: str) -> None:
     with db.session() as s:
         rec = s.get(models.Recording, rec_id)
         if rec is not None:
-            rec.state, rec.message = "stopped", message
+            rec.state, rec.message = RecordingState.STOPPED, message
             rec.stopped_at = models.now()
         s.execute(update(models.Estimate).where(models.Estimate.recording_id == rec_id)
-                  .values(state="failed", message=message))
+                  .values(state=EstimateState.FAILED, message=message))

@@ -1,0 +1,90 @@
+"""Which poses of a stored session an export or a report uses (the final estimate once it
+exists, else the live one), the session's data for the exporters, and the reports."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from server.audit import audit
+from server.errors import Conflict, NotFound
+from server.exports.model import SessionData
+from server.live.calibrated import load_inputs
+from server.reports import progress_report, session_report
+from server.services.access import visible_patient
+from server.services.sessions import marks_of
+from server.states import EstimateKind, EstimateState
+from server.storage import models
+from server.storage.frames import load_poses, load_recording
+
+NO_POSES = "the session has no poses yet"
+
+
+def chosen_estimate(db: Session, rec: models.Recording, estimate_id: str | None) -> models.Estimate:
+    estimates = list(db.scalars(select(models.Estimate).where(
+        models.Estimate.recording_id == rec.id).order_by(models.Estimate.created_at.desc())))
+    if estimate_id is not None:
+        for e in estimates:
+            if e.id == estimate_id:
+                if e.state != EstimateState.DONE and e.kind != EstimateKind.LIVE:
+                    raise Conflict(f"estimate '{estimate_id}' is {e.state}")
+                return e
+        raise NotFound(f"no estimate '{estimate_id}' of this session")
+    for kind in (EstimateKind.FINAL, EstimateKind.LIVE):
+        for e in estimates:
+            if e.kind == kind and (e.state == EstimateState.DONE or kind == EstimateKind.LIVE):
+                return e
+    raise Conflict(NO_POSES)
+
+
+def session_data(db: Session, rec: models.Recording, estimate: models.Estimate,
+                 raw: bool) -> SessionData:
+    stored = load_poses(db, estimate)
+    if stored.poses.t.size == 0:
+        raise Conflict(NO_POSES)
+    patient = db.get(models.Patient, rec.patient_id)
+    assert patient is not None
+    inputs = load_inputs(db, estimate.profile_id or rec.profile_id, None, None)
+    recording = None
+    if raw:
+        full = load_recording(db, rec)
+        keep = stored.seq
+        recording = type(full)(full.t[keep], full.raw[keep], full.sensor_ids,
+                               None if full.quaternions is None else full.quaternions[keep],
+                               full.source)
+    which: Literal["final", "live"] = "live" if estimate.kind == EstimateKind.LIVE else "final"
+    return SessionData(
+        session_id=rec.id, patient_id=patient.id, patient_name=patient.name,
+        hand=patient.hand, started_at=rec.started_at, rig=inputs.rig,  # type: ignore[arg-type]
+        poses=stored.poses, status=stored.status, residual_ut=stored.residual_ut, which=which,
+        raw=recording, calibration={"estimate_id": estimate.id, "estimate": estimate.kind,
+                                    "model": estimate.model, "profile_id": estimate.profile_id,
+                                    "iron_id": estimate.iron_id, "fit_id": estimate.fit_id})
+
+
+def report(db: Session, rec: models.Recording, estimate_id: str | None) -> dict[str, Any]:
+    """The session's range-of-motion report, with the estimate it used and the marks."""
+    est = chosen_estimate(db, rec, estimate_id)
+    out = session_report(session_data(db, rec, est, False))
+    out["estimate_id"] = est.id
+    out["marks"] = [m.model_dump(mode="json") for m in marks_of(db, rec.id)]
+    return out
+
+
+def progress(db: Session, user: models.User, patient_id: str) -> dict[str, Any]:
+    """The session report across the patient's sessions with poses, in date order."""
+    patient = visible_patient(db, user, patient_id)
+    reports = []
+    for rec in db.scalars(select(models.Recording).where(
+            models.Recording.patient_id == patient.id, models.Recording.kind == "session")):
+        try:
+            est = chosen_estimate(db, rec, None)
+            reports.append(session_report(session_data(db, rec, est, False)))
+        except Conflict:
+            continue  # a session without poses has no report
+    if not reports:
+        raise Conflict("the patient has no session with poses yet")
+    audit(db, user.username, "report", f"patient:{patient.id}", "progress")
+    return progress_report(reports)
