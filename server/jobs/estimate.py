@@ -15,6 +15,7 @@ from sqlalchemy import delete, select
 from estimator.pipeline import estimate_recording
 from estimator.solver import EstimateOptions
 from server.live.calibrated import load_inputs
+from server.states import EstimateKind, EstimateState
 from server.storage import models
 from server.storage.db import Database
 from server.storage.frames import PoseRow, insert_poses, load_recording
@@ -36,7 +37,7 @@ def run_estimate(db: Database, estimate_id: str, cancelled: threading.Event | No
             return
         rec_row = s.get(models.Recording, est.recording_id)
         assert rec_row is not None
-        est.state, est.progress = "running", 0.0
+        est.state, est.progress = EstimateState.RUNNING, 0.0
         rec = load_recording(s, rec_row)
         inputs = load_inputs(s, est.profile_id, est.iron_id, est.fit_id)
         model = est.model
@@ -67,14 +68,14 @@ def run_estimate(db: Database, estimate_id: str, cancelled: threading.Event | No
         with db.session() as s:
             row = s.get(models.Estimate, estimate_id)
             if row is not None:
-                row.state, row.progress = "queued", 0.0
+                row.state, row.progress = EstimateState.QUEUED, 0.0
         return
     except Exception as exc:
         log.exception("estimate %s failed", estimate_id)
         with db.session() as s:
             row = s.get(models.Estimate, estimate_id)
             if row is not None:
-                row.state, row.message = "failed", str(exc)
+                row.state, row.message = EstimateState.FAILED, str(exc)
                 row.finished_at = datetime.now(UTC)
         return
     poses = result.poses()
@@ -87,7 +88,7 @@ def run_estimate(db: Database, estimate_id: str, cancelled: threading.Event | No
         row = s.get(models.Estimate, estimate_id)
         assert row is not None
         row.fingers = list(result.fingers)
-        row.state, row.progress = "done", 1.0
+        row.state, row.progress = EstimateState.DONE, 1.0
         row.message = "; ".join(m for m in (result.message, result.refined, result.rigs_note)
                                 if m)
         row.finished_at = datetime.now(UTC)
@@ -110,8 +111,8 @@ class Jobs:
         """Estimates a previous run left queued or running start again."""
         with self.db.session() as s:
             ids = s.scalars(select(models.Estimate.id).where(
-                models.Estimate.kind != "live",
-                models.Estimate.state.in_(("queued", "running")))).all()
+                models.Estimate.kind != EstimateKind.LIVE,
+                models.Estimate.state.in_((EstimateState.QUEUED, EstimateState.RUNNING)))).all()
         for estimate_id in ids:
             self.submit(estimate_id)
 

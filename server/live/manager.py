@@ -20,6 +20,7 @@ from server.live.lsl import device_rate, start_outlet
 from server.live.rate import CheckResult, RateMeter, check_device
 from server.live.session import Estimator, LiveRecording
 from server.settings import Settings
+from server.states import LIVE_STATES, EstimateKind, EstimateState, RecordingState
 from server.storage import models
 from server.storage.db import Database
 
@@ -56,16 +57,16 @@ class Manager:
         """Recordings a killed server left running are interrupted; pending estimates resume."""
         with self.db.session() as s:
             result = s.execute(update(models.Recording)
-                               .where(models.Recording.state.in_(("running", "device_lost")))
-                               .values(state="interrupted",
+                               .where(models.Recording.state.in_(LIVE_STATES))
+                               .values(state=RecordingState.INTERRUPTED,
                                        message="the server stopped while recording"))
-            s.execute(update(models.Recording).where(models.Recording.state == "fitting")
-                      .values(state="rejected", message="the server stopped during the fit: "
+            s.execute(update(models.Recording).where(models.Recording.state == RecordingState.FITTING)
+                      .values(state=RecordingState.REJECTED, message="the server stopped during the fit: "
                               "record the gesture again"))
             s.execute(update(models.Estimate)
-                      .where(models.Estimate.kind == "live",
-                             models.Estimate.state == "running")
-                      .values(state="done", message="interrupted with the recording"))
+                      .where(models.Estimate.kind == EstimateKind.LIVE,
+                             models.Estimate.state == EstimateState.RUNNING)
+                      .values(state=EstimateState.DONE, message="interrupted with the recording"))
             count = int(getattr(result, "rowcount", 0) or 0)
         self.jobs.resume()
         return count
@@ -118,8 +119,9 @@ class Manager:
                 return None
             live = s.scalars(select(models.Estimate).where(
                 models.Estimate.recording_id == recording_id,
-                models.Estimate.kind == "live")).first()
-            est = models.Estimate(recording_id=recording_id, kind="final", state="queued",
+                models.Estimate.kind == EstimateKind.LIVE)).first()
+            est = models.Estimate(recording_id=recording_id, kind=EstimateKind.FINAL,
+                                  state=EstimateState.QUEUED,
                                   model=live.model if live else "cylinder",
                                   profile_id=rec.profile_id, iron_id=rec.iron_id,
                                   fit_id=rec.fit_id, fingers=live.fingers if live else [])
@@ -131,7 +133,7 @@ class Manager:
 
     async def shutdown(self) -> None:
         """Stopping the server stops every recording (everything received is written)."""
-        await asyncio.gather(*(live.stop("stopped", "the server was shut down")
+        await asyncio.gather(*(live.stop(RecordingState.STOPPED, "the server was shut down")
                                for live in list(self.running.values())),
                              return_exceptions=True)
         await asyncio.to_thread(self.jobs.shutdown)

@@ -28,6 +28,7 @@ from estimator.solver.result import STATUS_NAMES
 from server.devices.base import Device, DeviceStatus, RawFrame
 from server.live.fanout import Hub
 from server.live.rate import RateMeter
+from server.states import EstimateState, RecordingState
 from server.storage import models
 from server.storage.db import Database
 from server.storage.frames import FrameRow, PoseRow, insert_frames, insert_poses
@@ -76,7 +77,7 @@ class LiveRecording:
         self.db, self.id, self.device, self.hub = db, recording_id, device, hub
         self.estimator, self.estimate_id = estimator, estimate_id
         self.flush_interval_s, self.max_lag = flush_interval_s, max_lag
-        self.state = "running"
+        self.state: RecordingState = RecordingState.RUNNING
         self.received = 0
         self.last_t = 0.0  # s since the first frame, device clock: the newest frame's
         self.device_gaps = 0
@@ -114,7 +115,8 @@ class LiveRecording:
         self._tasks = [asyncio.create_task(self._read()), asyncio.create_task(self._watch()),
                        asyncio.create_task(self._flush_loop())]
 
-    async def stop(self, state: str = "stopped", message: str = "") -> None:
+    async def stop(self, state: RecordingState = RecordingState.STOPPED,
+                   message: str = "") -> None:
         """Stop reading, let the estimator catch up, write everything, close the viewers.
         Whatever fails on the way, the buffered rows are written and the device is freed."""
         if self._stopping:
@@ -166,7 +168,7 @@ class LiveRecording:
             self._stop_later("the recording ended")
 
     def _stop_later(self, message: str) -> None:
-        task = asyncio.get_running_loop().create_task(self.stop("stopped", message))
+        task = asyncio.get_running_loop().create_task(self.stop(RecordingState.STOPPED, message))
         self._background.add(task)  # the loop keeps only a weak reference
         task.add_done_callback(self._background.discard)
 
@@ -198,12 +200,12 @@ class LiveRecording:
         while True:
             await asyncio.sleep(0.05)
             status = self.device.status
-            if status == DeviceStatus.LOST and self.state == "running":
-                self.state = "device_lost"
-                self.hub.publish(self.id, {"event": "device_lost"})
+            if status == DeviceStatus.LOST and self.state == RecordingState.RUNNING:
+                self.state = RecordingState.DEVICE_LOST
+                self.hub.publish(self.id, {"event": RecordingState.DEVICE_LOST})
                 await asyncio.to_thread(self._flush, False)
-            elif status == DeviceStatus.CONNECTED and self.state == "device_lost":
-                self.state = "running"
+            elif status == DeviceStatus.CONNECTED and self.state == RecordingState.DEVICE_LOST:
+                self.state = RecordingState.RUNNING
                 self._reset_estimator = True
                 self.hub.publish(self.id, {"event": "device_resumed"})
                 await asyncio.to_thread(self._flush, False)
@@ -292,7 +294,7 @@ class LiveRecording:
                     if self.estimate_id is not None:
                         est = s.get(models.Estimate, self.estimate_id)
                         assert est is not None
-                        est.state, est.progress = "done", 1.0
+                        est.state, est.progress = EstimateState.DONE, 1.0
                         est.finished_at = rec.stopped_at
             self._stored += len(frames)
         except Exception:

@@ -103,7 +103,7 @@ def _other_take(s: Any, rec: models.Recording) -> Recording | None:
 _fits: set[asyncio.Task[Any]] = set()
 
 
-def set_state(db: Database, take_id: str, state: str, message: str) -> None:
+def set_state(db: Database, take_id: str, state: RecordingState, message: str) -> None:
     with db.session() as s:
         rec = s.get(models.Recording, take_id)
         assert rec is not None

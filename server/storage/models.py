@@ -23,6 +23,8 @@ from sqlalchemy import (
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 from sqlalchemy.types import TypeDecorator
 
+from server.states import EstimateState, RecordingState
+
 
 def now() -> datetime:
     return datetime.now(UTC)
@@ -103,7 +105,7 @@ class Recording(Base):
     kind: Mapped[str] = mapped_column(String(16), default="session", index=True)
     patient_id: Mapped[str] = mapped_column(ForeignKey("patients.id"), index=True)
     device_id: Mapped[str] = mapped_column(String(64))
-    state: Mapped[str] = mapped_column(String(16), default="running")
+    state: Mapped[str] = mapped_column(String(16), default=RecordingState.RUNNING)
     sensor_ids: Mapped[list[str]] = mapped_column(JSON)
     profile_id: Mapped[str | None] = mapped_column(ForeignKey("hand_profiles.id"), nullable=True)
     iron_id: Mapped[str | None] = mapped_column(ForeignKey("calibrations.id"), nullable=True)
@@ -155,7 +157,7 @@ class Estimate(Base):
     id: Mapped[str] = mapped_column(String(32), primary_key=True, default=new_id)
     recording_id: Mapped[str] = mapped_column(ForeignKey("recordings.id"), index=True)
     kind: Mapped[str] = mapped_column(String(16))  # live, final, reestimate
-    state: Mapped[str] = mapped_column(String(16), default="queued")
+    state: Mapped[str] = mapped_column(String(16), default=EstimateState.QUEUED)
     model: Mapped[str] = mapped_column(String(16), default="cylinder")
     profile_id: Mapped[str | None] = mapped_column(String(32), nullable=True)
     iron_id: Mapped[str | None] = mapped_column(String(32), nullable=True)

@@ -6,6 +6,7 @@ import { devicesPage } from "./devices.js";
 import { wizardPage } from "./wizard.js";
 import { livePage } from "./live.js";
 import { progressPage, reportPage } from "./report.js";
+import { LIVE_STATES } from "./states.js";
 
 async function loginPage() {
   const user = field("Username", { name: "username", autocomplete: "username", required: true });
@@ -63,7 +64,7 @@ async function patientPage(id) {
   const sess = h("table", { id: "sessions" }, h("tr", {}, h("th", {}, "Started"), h("th", {}, "State"), h("th", {}, "Length"), h("th", {}, "Frames"), h("th", {}, "")),
     sessions.data.map((x) => h("tr", { "data-session": x.id }, h("td", {}, when(x.started_at, true)), h("td", {}, x.state.replace("_", " ")),
       h("td", {}, duration(x)), h("td", {}, x.frame_count),
-      h("td", {}, ["running", "device_lost"].includes(x.state) ? h("a", { href: `#/live/${x.id}` }, "Live view") : h("a", { href: `#/report/${x.id}` }, "Report")))));
+      h("td", {}, LIVE_STATES.includes(x.state) ? h("a", { href: `#/live/${x.id}` }, "Live view") : h("a", { href: `#/report/${x.id}` }, "Report")))));
   if (!sessions.data.length) sess.append(h("tr", {}, h("td", { colspan: 5, class: "muted" }, "No sessions yet.")));
   const a = (href, text) => h("a", { href, class: "button-link" }, h("button", { type: "button", tabindex: -1 }, text));
   const change = mayChange();

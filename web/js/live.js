@@ -3,6 +3,7 @@
 import { api, mayChange, token } from "./api.js";
 import { errorBox, fmt, h, onLeave, show, when } from "./dom.js";
 import { follow } from "./stream.js";
+import { STATE } from "./states.js";
 
 const EXPIRY = [["60", "1 hour"], ["1440", "1 day"], ["10080", "1 week"]];
 
@@ -80,7 +81,7 @@ export async function livePage(patientId, sessionId) {
       location.hash = `#/report/${sessionId}`;
     } catch (x) { err.textContent = x.message; }
   } }, "Stop session");
-  const controls = mayChange() && s.state !== "stopped"
+  const controls = mayChange() && s.state !== STATE.STOPPED
     ? h("section", { class: "card" }, stop, " ", note, " ", mark, err) : h("p", { class: "muted" }, "Read-only: you may watch this session.");
   show(h("h1", {}, "Live session ", state), h("p", {}, h("a", { href: `#/patients/${s.patient_id}` }, "← the patient"), ` · device ${s.device_id}`),
     controls,

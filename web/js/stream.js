@@ -3,6 +3,7 @@
 import { streamUrl } from "./api.js";
 import { h } from "./dom.js";
 import { FingerPlots } from "./plot.js";
+import { STATE } from "./states.js";
 
 const JOINTS = ["mcp", "pip", "dip"];
 
@@ -24,8 +25,8 @@ export function follow(sessionId, tok, { plotsEl, stateEl, romEl, onEvent = () =
     const msg = JSON.parse(m.data);
     if (msg.event === "mark") { if (plots) plots.mark(msg.t, msg.label); onEvent(msg); return; }
     if (msg.event) {
-      if (msg.event === "subscribed") { plots = new FingerPlots(plotsEl, msg.fingers); setState(msg.state === "device_lost" ? "device lost" : "live", msg.state === "device_lost" ? "state-lost" : "state-live"); }
-      else if (msg.event === "device_lost") setState("device lost", "state-lost");
+      if (msg.event === "subscribed") { plots = new FingerPlots(plotsEl, msg.fingers); setState(msg.state === STATE.DEVICE_LOST ? "device lost" : "live", msg.state === STATE.DEVICE_LOST ? "state-lost" : "state-live"); }
+      else if (msg.event === STATE.DEVICE_LOST) setState("device lost", "state-lost");
       else if (msg.event === "device_resumed") setState("live", "state-live");
       else setState(msg.event.replace("_", " "), "muted");
       onEvent(msg);

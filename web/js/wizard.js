@@ -4,6 +4,7 @@ import { api } from "./api.js";
 import { errorBox, fmt, h, onLeave, show, sleep } from "./dom.js";
 import { Trace, tracePlot } from "./plot.js";
 import { CoverageSphere, spin } from "./sphere.js";
+import { STATE } from "./states.js";
 
 const TITLES = { iron: "Figure-eight iron calibration", gesture: "MCP-90° fitting gesture", glide: "Tendon glide", check: "Environment check" };
 
@@ -75,7 +76,7 @@ export async function wizardPage(patientId, kind) {
     polling = true;
     while (polling) {
       const r = await api(`/api/calibrations/${takeId}`);
-      if (r.data.state !== "recording") break;
+      if (r.data.state !== STATE.RECORDING) break;
       render(r.data);
       await sleep(250);
     }
@@ -112,12 +113,12 @@ export async function wizardPage(patientId, kind) {
       if (r.status === 202) {
         result.replaceChildren(h("p", { class: "fitting" }, "Fitting the calibration…"));
         let t = r.data;
-        while (t.state === "fitting") {
+        while (t.state === STATE.FITTING) {
           await sleep(500);
           t = (await api(`/api/calibrations/${takeId}`)).data;
           result.replaceChildren(h("p", { class: "fitting" }, `Fitting the calibration… ${fmt(t.fitting_s)} s`));
         }
-        outcome(t, t.state === "rejected" ? t.message : null);
+        outcome(t, t.state === STATE.REJECTED ? t.message : null);
       } else outcome(r.data, null);
     } catch (x) {
       if (x.status === 422) outcome(null, x.message); else err.textContent = x.message;
