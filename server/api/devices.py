@@ -37,7 +37,7 @@ def _device(manager: Manager, device_id: str) -> Device:
 
 @router.get("", response_model=list[DeviceRead])
 async def list_devices(user: UserDep, manager: ManagerDep) -> list[dict[str, Any]]:
-    return [manager.describe_device(d) for d in manager.devices.values()]
+    return [manager.devices.describe(d) for d in manager.devices]
 
 
 @router.post("", response_model=DeviceRead, status_code=status.HTTP_201_CREATED)
@@ -46,8 +46,8 @@ async def add_ble_device(body: BleDeviceCreate, user: UserDep,
     """Add the BLE glove at `address` (from a scan) as device ble-<address>; it is kept until the
     server stops. `legacy`: the thesis' RFduino glove."""
     may_control_devices(user)
-    glove = manager.add_ble(body.address, body.name, body.legacy)  # DeviceExists: 409
-    return manager.describe_device(glove)
+    glove = manager.devices.add_ble(body.address, body.name, body.legacy)  # DeviceExists: 409
+    return manager.devices.describe(glove)
 
 
 @router.post("/scan", response_model=ScanRead)
@@ -58,7 +58,7 @@ async def scan_ble(user: UserDep, manager: ManagerDep, settings: SettingsDep,
     may_control_devices(user)
     timeout = body.timeout_s if body is not None and body.timeout_s is not None \
         else settings.ble_scan_timeout_s
-    heard = await manager.scan(timeout)  # BluetoothUnavailable: 503
+    heard = await manager.devices.scan(timeout)  # BluetoothUnavailable: 503
     return ScanRead(found=[FoundDevice(address=f.address, name=f.name, rssi_dbm=f.rssi_dbm,
                                        legacy=f.legacy, device_id=device_id)
                            for f, device_id in heard])
@@ -67,7 +67,7 @@ async def scan_ble(user: UserDep, manager: ManagerDep, settings: SettingsDep,
 @router.get("/{device_id}", response_model=DeviceRead)
 def get_device(device_id: str, user: UserDep, manager: ManagerDep) -> dict[str, Any]:
     device = _device(manager, device_id)
-    out = manager.describe_device(device)
+    out = manager.devices.describe(device)
     if isinstance(device, SimulatedGlove):
         out["suggested_rig"] = device.measured_rig.to_dict()  # what a caliper gives for it
         out["delivered"] = device.delivered  # frames handed to the server since connect
@@ -81,7 +81,8 @@ async def check_device(device_id: str, user: UserDep, manager: ManagerDep,
     frames missing by sequence number, the BLE signal. 409 while a recording uses it."""
     may_control_devices(user)
     device = _device(manager, device_id)
-    result = await manager.check(device, (body or DeviceCheck()).seconds)  # Busy, ConnectFailed
+    # Busy: 409, ConnectFailed: 503
+    result = await manager.devices.check(device, (body or DeviceCheck()).seconds)
     return CheckRead(device_id=device.id, status=str(result.status), frames=result.frames,
                      rate_hz=round(result.rate_hz, 2), lost=result.lost,
                      signal_dbm=device.rssi_dbm if isinstance(device, BleGlove) else None,

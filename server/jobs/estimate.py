@@ -107,6 +107,27 @@ class Jobs:
     def submit(self, estimate_id: str) -> Future[None]:
         return self.pool.submit(run_estimate, self.db, estimate_id, self.cancelled)
 
+    def queue_final(self, recording_id: str) -> str | None:
+        """The offline estimate of a stopped session, with the session's own calibration and
+        its live estimate's model; its id (None for a calibration take)."""
+        with self.db.session() as s:
+            rec = s.get(models.Recording, recording_id)
+            if rec is None or rec.kind != "session":
+                return None
+            live = s.scalars(select(models.Estimate).where(
+                models.Estimate.recording_id == recording_id,
+                models.Estimate.kind == EstimateKind.LIVE)).first()
+            est = models.Estimate(recording_id=recording_id, kind=EstimateKind.FINAL,
+                                  state=EstimateState.QUEUED,
+                                  model=live.model if live else "cylinder",
+                                  profile_id=rec.profile_id, iron_id=rec.iron_id,
+                                  fit_id=rec.fit_id, fingers=live.fingers if live else [])
+            s.add(est)
+            s.flush()
+            estimate_id = est.id
+        self.submit(estimate_id)
+        return estimate_id
+
     def resume(self) -> None:
         """Estimates a previous run left queued or running start again."""
         with self.db.session() as s:

@@ -15,7 +15,8 @@ from server.audit import audit
 from server.devices.base import Activity
 from server.errors import Conflict, Invalid, NotFound, Unavailable
 from server.live.calibrated import latest_calibration, latest_profile, load_inputs
-from server.live.manager import Busy, Manager
+from server.live.devices import Busy
+from server.live.manager import Manager
 from server.services.access import changeable_patient, changeable_recording
 from server.states import EstimateKind, EstimateState, RecordingState
 from server.storage import models
@@ -34,7 +35,7 @@ def _prepare(db: Database, manager: Manager, user: models.User, kind: str, patie
         patient = changeable_patient(s, user, patient_id)
         if device is None:
             raise Invalid(f"device_id: no device '{device_id}' (GET /api/devices)")
-        busy = manager.device_busy(device_id)
+        busy = manager.devices.busy(device_id)
         if busy:
             raise Conflict(busy)
         profile = latest_profile(s, patient.id)
@@ -119,10 +120,11 @@ async def begin_recording(db: Database, manager: Manager, user: models.User, kin
                           fit_id: str | None = None, model: str = "cylinder") -> str:
     rec_id, estimate_id, estimator = await asyncio.to_thread(
         _prepare, db, manager, user, kind, patient_id, device_id, iron_id, fit_id, model)
-    device = manager.devices[device_id]
+    device = manager.devices.get(device_id)
+    assert device is not None  # checked by _prepare; devices are never removed
     try:
-        await manager.start(rec_id, device, ACTIVITY[kind], estimator, estimate_id,
-                            keep_frames=kind != "session")
+        await manager.recordings.start(rec_id, device, ACTIVITY[kind], estimator, estimate_id,
+                                       keep_frames=kind != "session")
     except Busy as exc:
         await asyncio.to_thread(_abandon, db, rec_id, "the device was taken by another recording")
         raise Conflict(f"device '{device_id}' is in use") from exc
