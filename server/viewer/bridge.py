@@ -192,9 +192,15 @@ class ViewerBridge:
     def _nonce_of(self, client: viser.ClientHandle) -> str | None:
         """The `viewer` query parameter of the client's upstream request. viser has no public
         accessor for a client's connection, so this reads its websocket server's live
-        connections (viser 1.1)."""
+        connections: there from viser 1.1.0, hence pyproject.toml's `viser>=1.1,<2`;
+        tests/server/viewer/test_bridge_client.py fails when a viser lacks them."""
         assert self.server is not None
-        connections = getattr(self.server._websock_server, "_live_connections", {})
+        connections = getattr(self.server._websock_server, "_live_connections", None)
+        if connections is None:
+            log.error("viser %s has no table of live connections: no 3D viewer can be "
+                      "matched to its session (pyproject.toml needs viser>=1.1,<2)",
+                      viser.__version__)
+            return None
         connection = connections.get(client.client_id)
         request = getattr(connection, "request", None)
         if request is None:
