@@ -5,17 +5,39 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import math
 from datetime import datetime
+from typing import Any
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
+from estimator.io.poses import JOINTS
 from server.api.access import refuse, websocket_token
 from server.api.deps import DatabaseDep, ManagerDep, SettingsDep
 from server.errors import DomainError
+from server.live.events import Message, PoseEvent
 from server.live.fanout import CLOSE, deliver
 from server.services.access import still_shared, watching
 
 router = APIRouter(tags=["sessions"])
+
+
+def pose_json(pose: PoseEvent) -> dict[str, Any]:
+    """api.md's live pose message: t to 0.1 ms, the residual to 1 nT (null for a failed frame
+    or a residual that is not finite), the angles to 0.01°; a failed frame has no fingers."""
+    failed = pose.failed
+    out: dict[str, Any] = {"seq": pose.seq, "t": round(float(pose.t), 4),
+                           "status": str(pose.status),
+                           "residual_uT": None if failed or not math.isfinite(pose.residual_ut)
+                           else round(float(pose.residual_ut), 3)}
+    out["fingers"] = {} if failed else {
+        f: {j: round(float(a), 2) for j, a in zip(JOINTS, pose.angles_deg[k], strict=True)}
+        for k, f in enumerate(pose.fingers)}
+    return out
+
+
+def as_json(message: Message) -> dict[str, Any]:
+    return pose_json(message) if isinstance(message, PoseEvent) else message
 
 
 @router.websocket("/api/sessions/{session_id}/stream")
@@ -78,7 +100,7 @@ async def stream(websocket: WebSocket, session_id: str, db: DatabaseDep, setting
                     await websocket.close()
                 break
             if sub.admits(message):
-                await websocket.send_json(message)
+                await websocket.send_json(as_json(message))
     except (WebSocketDisconnect, RuntimeError):
         pass
     finally:

@@ -1,4 +1,5 @@
-"""Publish a session's messages to every viewer subscribed to it (in-process).
+"""Publish a session's messages (its PoseEvents and event dicts) to every viewer subscribed to
+it (in-process).
 
 A Redis-backed hub with the same two methods could replace it when several server processes
 share one database."""
@@ -10,6 +11,8 @@ from collections import defaultdict, deque
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
+
+from server.live.events import Message, is_pose, seq_of
 
 #: a viewer that falls this far behind (1 s at 50 Hz) loses its oldest poses (it sees the gap
 #: in `seq`), so its lag stays bounded instead of growing while it catches up: a busy browser
@@ -27,7 +30,7 @@ CLOSE = {"event": "closed"}
 class Subscriber:
     recording_id: str
     share_id: str | None = None
-    queue: asyncio.Queue[dict[str, Any]] = field(
+    queue: asyncio.Queue[Message] = field(
         default_factory=lambda: asyncio.Queue(QUEUE_SIZE))
     dropped: int = 0
     closed_reason: str = ""
@@ -43,11 +46,11 @@ class Subscriber:
             while self.unacked and self.unacked[0] <= self.acked:
                 self.unacked.popleft()
 
-    def admits(self, message: dict[str, Any]) -> bool:
+    def admits(self, message: Message) -> bool:
         """Whether a message is sent now: events always; a pose unless IN_FLIGHT poses sent
         are unacknowledged (then it is skipped and counted as dropped)."""
-        seq = message.get("seq")
-        if self.acked is None or "event" in message or not isinstance(seq, int):
+        seq = seq_of(message)
+        if self.acked is None or seq is None:
             return True
         if len(self.unacked) >= IN_FLIGHT:
             self.dropped += 1
@@ -56,13 +59,13 @@ class Subscriber:
         return True
 
 
-def deliver(sub: Subscriber, message: dict[str, Any]) -> None:
+def deliver(sub: Subscriber, message: Message) -> None:
     """Queue a message; when the viewer's queue is full its oldest pose goes. Events (a device
     drop and return, a mark, "behind") are kept: the page lists every one, and a slow browser
     that missed "device_lost" would never show that the glove dropped."""
     if sub.queue.full():
         held = [sub.queue.get_nowait() for _ in range(sub.queue.qsize())]
-        oldest_pose = next((i for i, m in enumerate(held) if "event" not in m), 0)
+        oldest_pose = next((i for i, m in enumerate(held) if is_pose(m)), 0)
         del held[oldest_pose]
         for kept in held:
             sub.queue.put_nowait(kept)
@@ -94,7 +97,7 @@ class Hub:
             if not subs:
                 del self._subs[sub.recording_id]
 
-    def publish(self, recording_id: str, message: dict[str, Any]) -> None:
+    def publish(self, recording_id: str, message: Message) -> None:
         """Must run on the event loop (threads use loop.call_soon_threadsafe)."""
         for sub in list(self._subs.get(recording_id, ())):
             deliver(sub, message)

@@ -1,11 +1,11 @@
 """A Lab Streaming Layer outlet per live session (optional extra `lsl`: pylsl).
 
 Research setups record MagHand's poses next to EEG, EMG or motion capture (e.g. in LabRecorder).
-Each pose message of a session (api.md "Live stream messages") becomes one sample of the stream
+Each pose of a session (the hub's PoseEvents, unrounded) becomes one sample of the stream
 `MagHand <recording id>`, type "MoCap": one float32 channel per finger and joint in the pose
-file's column order (`index_mcp`, `index_pip`, ...), degrees, NaN for a failed frame. Event
-messages (no "seq") are not samples. Sample times are the device clock ("t") moved onto
-LSL's clock at the first pose, so the stream keeps the device's spacing.
+file's column order (`index_mcp`, `index_pip`, ...), degrees, NaN for a failed frame. Events
+are not samples. Sample times are the device clock (the pose's `t`) moved onto LSL's clock at
+the first pose, so the stream keeps the device's spacing.
 
 pylsl is imported on first use: the server runs without it. Discovery follows liblsl's own
 configuration (the file named by LSLAPICFG, else lsl_api.cfg); `[multicast] ResolveScope =
@@ -22,6 +22,7 @@ from typing import Any
 
 from estimator.io.poses import JOINTS, pose_columns
 from estimator.rig import FINGERS
+from server.live.events import PoseEvent
 from server.live.fanout import CLOSE, Hub, Subscriber
 
 log = logging.getLogger("maghand.live")
@@ -85,22 +86,19 @@ def outlet_for(recording_id: str, fingers: Sequence[str], rate_hz: float) -> Any
     return pylsl.StreamOutlet(info)
 
 
-def pose_sample(message: dict[str, Any], fingers: Sequence[str]) -> list[float]:
-    """The sample of one pose message: len(fingers) * 4 angles (degrees) in `pose_columns`
-    order; NaN for every channel of a failed frame and for any value the message lacks."""
-    angles = {} if message.get("status") == "failed" else (message.get("fingers") or {})
+def pose_sample(pose: PoseEvent, fingers: Sequence[str]) -> list[float]:
+    """The sample of one pose: len(fingers) * 4 angles (degrees) in `pose_columns` order; NaN
+    for every channel of a failed frame and of a finger the pose lacks."""
     out: list[float] = []
     for finger in fingers:
-        joints = angles.get(finger) or {}
-        for joint in JOINTS:
-            value = joints.get(joint)
-            out.append(math.nan if value is None else float(value))
+        angles = pose.angles_of(finger)
+        out.extend([math.nan] * len(JOINTS) if angles is None else [float(a) for a in angles])
     return out
 
 
 async def _pump(hub: Hub, sub: Subscriber, fingers: Sequence[str], outlet: Any,
                 clock: Callable[[], float]) -> int:
-    """Push the subscriber's pose messages until CLOSE; the number pushed."""
+    """Push the subscriber's poses until CLOSE; the number pushed."""
     count = 0
     offset: float | None = None  # LSL clock minus device clock, fixed at the first pose
     try:
@@ -108,9 +106,9 @@ async def _pump(hub: Hub, sub: Subscriber, fingers: Sequence[str], outlet: Any,
             message = await sub.queue.get()
             if message is CLOSE:
                 return count
-            if "seq" not in message:
-                continue
-            t = float(message["t"])
+            if not isinstance(message, PoseEvent):
+                continue  # an event is no sample
+            t = message.t
             if offset is None:
                 offset = clock() - t
             outlet.push_sample(pose_sample(message, fingers), offset + t)
@@ -120,7 +118,7 @@ async def _pump(hub: Hub, sub: Subscriber, fingers: Sequence[str], outlet: Any,
 
 
 async def forward(hub: Hub, recording_id: str, fingers: Sequence[str], outlet: Any) -> int:
-    """Push every pose message of the recording to `outlet` until the hub closes its stream;
+    """Push every pose of the recording to `outlet` until the hub closes its stream;
     returns how many were pushed. Subscribes when first awaited (`start_outlet` subscribes at
     once, so nothing published after it is missed)."""
     names = _check(recording_id, fingers)

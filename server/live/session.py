@@ -1,5 +1,5 @@
 """One running recording: the device reader stores every frame; the streaming estimator runs in
-a worker thread, stores its poses and fans them out to viewers.
+a worker thread, stores its poses and fans them out (PoseEvents) to viewers.
 
     device ─frames→ reader ─raw→ batch writer (commits every flush_interval_s)
                            └→ estimator thread ─poses→ batch writer, hub → viewers
@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import asyncio
 import logging
-import math
 import threading
 from collections import deque
 from collections.abc import Awaitable, Callable
@@ -26,6 +25,7 @@ from numpy.typing import NDArray
 from estimator.errors import InputError
 from estimator.solver.result import STATUS_NAMES
 from server.devices.base import Device, DeviceStatus, RawFrame
+from server.live.events import Message, PoseEvent, PoseStatus
 from server.live.fanout import Hub
 from server.live.rate import RateMeter
 from server.states import EstimateState, RecordingState
@@ -37,13 +37,6 @@ log = logging.getLogger("maghand.live")
 FloatArray = NDArray[np.float64]
 
 
-class PoseLike(Protocol):
-    t: float
-    angles_deg: FloatArray
-    status: str
-    residual_ut: float
-
-
 class Estimator(Protocol):
     """What the live session needs of estimator.streaming.StreamingEstimator."""
 
@@ -52,19 +45,6 @@ class Estimator(Protocol):
     def feed(self, t: float, raw: FloatArray, quaternion: FloatArray | None = None) -> Any: ...
 
     def reset(self) -> None: ...
-
-
-def pose_message(seq: int, fingers: list[str], pose: PoseLike) -> dict[str, Any]:
-    """api.md's live message."""
-    failed = pose.status == "failed"
-    out: dict[str, Any] = {"seq": seq, "t": round(float(pose.t), 4), "status": pose.status,
-                           "residual_uT": None if failed or not math.isfinite(pose.residual_ut)
-                           else round(float(pose.residual_ut), 3)}
-    out["fingers"] = {} if failed else {
-        f: {j: round(float(a), 2) for j, a in zip(("mcp", "pip", "dip", "abd"),
-                                                    pose.angles_deg[k], strict=True)}
-        for k, f in enumerate(fingers)}
-    return out
 
 
 class LiveRecording:
@@ -214,7 +194,7 @@ class LiveRecording:
     def _estimate_loop(self) -> None:
         """Runs until the reader is done and every queued frame is estimated (or skipped)."""
         assert self.estimator is not None
-        fingers = list(self.estimator.fingers)
+        fingers = tuple(self.estimator.fingers)
         while True:
             with self._wake:
                 while not self._queue and not self._reader_done:
@@ -251,9 +231,11 @@ class LiveRecording:
                 self._pose_buf.append(PoseRow(seq, frame.t, status, pose.residual_ut,
                                               pose.angles_deg))
             self.poses_done += 1
-            self._publish(pose_message(seq, fingers, pose))
+            self._publish(PoseEvent(seq, float(pose.t), PoseStatus(pose.status),
+                                    float(pose.residual_ut), fingers,
+                                    np.asarray(pose.angles_deg, dtype=float)))
 
-    def _publish(self, message: dict[str, Any]) -> None:
+    def _publish(self, message: Message) -> None:
         assert self._loop is not None
         self._loop.call_soon_threadsafe(self.hub.publish, self.id, message)
 

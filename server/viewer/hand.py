@@ -109,17 +109,3 @@ def joint_quaternions(angles_deg: ArrayLike) -> FloatArray:
 def thumb_quaternion(side: float) -> FloatArray:
     """The static thumb's wxyz: pointing forward and out to the radial side, (4,)."""
     return _quat_z(np.asarray(side * THUMB_ANGLE))
-
-
-def angles_of(message: dict[str, object], finger: str) -> FloatArray | None:
-    """(4,) degrees of `finger` in a live pose message (api.md), or None when it has none."""
-    fingers = message.get("fingers")
-    if not isinstance(fingers, dict):
-        return None
-    joints = fingers.get(finger)
-    if not isinstance(joints, dict):
-        return None
-    values = [joints.get(k) for k in ("mcp", "pip", "dip", "abd")]
-    if not all(isinstance(v, int | float) for v in values):
-        return None
-    return np.array(values, dtype=float)

@@ -20,10 +20,11 @@ from server.api.access import refuse, websocket_token
 from server.api.deps import DatabaseDep, ManagerDep, SettingsDep, ViewerDep
 from server.errors import Conflict, DomainError, Malformed
 from server.live.calibrated import load_inputs
+from server.live.events import PoseEvent
 from server.live.fanout import CLOSE, Subscriber
 from server.services.access import still_shared, watching
 from server.viewer.bridge import build_scene
-from server.viewer.hand import HandGeometry, angles_of, hand_geometry
+from server.viewer.hand import HandGeometry, hand_geometry
 
 router = APIRouter(tags=["viewer"])
 log = logging.getLogger("maghand.viewer")
@@ -150,13 +151,9 @@ async def _drive(client_future: asyncio.Future[viser.ClientHandle], hand: HandGe
         while not sub.queue.empty():
             messages.append(sub.queue.get_nowait())
         closing = any(m is CLOSE for m in messages)
-        pose: dict[str, Any] = {}
-        for message in reversed(messages):
-            if message is not CLOSE and "seq" in message:
-                pose = message
-                break
-        fingers = {f.name: a for f in hand.fingers
-                   if (a := angles_of(pose, f.name)) is not None}
+        pose = next((m for m in reversed(messages) if isinstance(m, PoseEvent)), None)
+        fingers = {} if pose is None else {
+            f.name: a for f in hand.fingers if (a := pose.angles_of(f.name)) is not None}
         if fingers:
             scene.show(fingers)
         if closing:

@@ -20,8 +20,11 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pylsl
 
+from estimator.io.poses import JOINTS
+from server.live.events import Message, PoseEvent, PoseStatus
 from server.live.fanout import Hub
 from server.live.lsl import forward, outlet_for, stream_name
 
@@ -32,6 +35,19 @@ CALL_TIMEOUT = 5.0
 async def blocking(fn: Any, *args: Any) -> Any:
     """A blocking pylsl call in a worker thread, abandoned after 2 * CALL_TIMEOUT at most."""
     return await asyncio.wait_for(asyncio.to_thread(fn, *args), 2 * CALL_TIMEOUT)
+
+
+def as_message(message: dict[str, Any]) -> Message:
+    """The hub's message for one of the job's api.md messages: a pose as the live session
+    publishes it (a PoseEvent), an event as it is."""
+    if "seq" not in message:
+        return message
+    fingers = tuple(message["fingers"])
+    angles = np.array([[message["fingers"][f][j] for j in JOINTS] for f in fingers],
+                      dtype=float).reshape(len(fingers), len(JOINTS))
+    residual = message["residual_uT"]
+    return PoseEvent(message["seq"], message["t"], PoseStatus(message["status"]),
+                     math.nan if residual is None else residual, fingers, angles)
 
 
 async def roundtrip(job: dict[str, Any]) -> dict[str, Any]:
@@ -47,7 +63,7 @@ async def roundtrip(job: dict[str, Any]) -> dict[str, Any]:
     info = await blocking(inlet.info, CALL_TIMEOUT)
     await blocking(inlet.open_stream, CALL_TIMEOUT)  # samples pushed before this are not sent
     for message in messages:
-        hub.publish(rid, message)
+        hub.publish(rid, as_message(message))
     samples: list[list[float]] = []
     stamps: list[float] = []
     deadline = time.monotonic() + CALL_TIMEOUT

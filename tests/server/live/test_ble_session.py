@@ -57,7 +57,9 @@ def test_ble_glove_session_keeps_every_notified_frame_across_a_drop(tmp_path: Pa
         await live.stop()
         events = []
         while not viewer.queue.empty():
-            events.append(viewer.queue.get_nowait().get("event"))
+            message = viewer.queue.get_nowait()
+            assert isinstance(message, dict)  # no estimator: events only
+            events.append(message.get("event"))
         assert "device_lost" in events and "device_resumed" in events and "stopped" in events
 
     asyncio.run(asyncio.wait_for(body(), 30.0))

@@ -5,9 +5,16 @@ from __future__ import annotations
 
 import asyncio
 from datetime import UTC, datetime, timedelta
+from typing import Any
 
+from server.live.events import Message
 from server.live.fanout import CLOSE, IN_FLIGHT, QUEUE_SIZE, Hub, Subscriber
 
+
+def as_dict(message: Message) -> dict[str, Any]:
+    """These tests publish dicts (the hub treats one without "event" as a pose)."""
+    assert isinstance(message, dict), message
+    return message
 
 def test_slow_viewer_loses_only_its_oldest_messages() -> None:
     async def run() -> None:
@@ -17,10 +24,10 @@ def test_slow_viewer_loses_only_its_oldest_messages() -> None:
         got: list[int] = []
         for seq in range(QUEUE_SIZE + 50):
             hub.publish("r", {"seq": seq})
-            got.append((await fast.queue.get())["seq"])
+            got.append(as_dict(await fast.queue.get())["seq"])
         assert got == list(range(QUEUE_SIZE + 50))
         assert slow.dropped == 50 and slow.queue.qsize() == QUEUE_SIZE
-        assert (await slow.queue.get())["seq"] == 50  # the newest QUEUE_SIZE remain
+        assert as_dict(await slow.queue.get())["seq"] == 50  # the newest QUEUE_SIZE remain
         assert other.queue.empty()
     asyncio.run(run())
 
@@ -37,7 +44,7 @@ def test_a_slow_viewer_keeps_every_event() -> None:
         items = [slow.queue.get_nowait() for _ in range(slow.queue.qsize())]
         assert len(items) == QUEUE_SIZE and slow.dropped == QUEUE_SIZE + 2  # of 2 Q + 2
         assert items[0] == {"event": "device_lost"} and items[-1] == {"event": "device_resumed"}
-        seqs = [m["seq"] for m in items[1:-1]]  # the newest poses, in order
+        seqs = [as_dict(m)["seq"] for m in items[1:-1]]  # the newest poses, in order
         assert seqs == list(range(2 * QUEUE_SIZE - len(seqs), 2 * QUEUE_SIZE))
     asyncio.run(run())
 

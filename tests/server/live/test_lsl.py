@@ -9,6 +9,7 @@ liblsl call sees LSLAPICFG, and this test process never calls liblsl itself.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import math
@@ -25,6 +26,7 @@ import pytest
 from server.devices.protocol import SensorInfo
 from server.devices.simulated import SimulatedGlove
 from server.live import lsl
+from server.live.events import PoseEvent, PoseStatus
 from server.live.fanout import Hub
 from tests.server.flow import new_patient
 from tests.server.live_server import LiveServer
@@ -161,18 +163,17 @@ def test_a_live_session_with_maghand_lsl_is_an_lsl_stream(helper: Any, tmp_path:
 
 
 def test_a_sample_follows_the_pose_file_columns() -> None:
-    message = {"seq": 0, "t": 0.0, "status": "bounded",
-               "fingers": {"ring": {"mcp": 1.5, "pip": 2.0, "dip": 3.0, "abd": -4.0},
-                           "index": {"mcp": 10.0, "pip": 20.0, "abd": 5.0}}}
-    sample = lsl.pose_sample(message, FINGERS)
+    pose = PoseEvent(0, 0.0, PoseStatus.BOUNDED, 0.5, ("ring", "index"),
+                     np.array([[1.5, 2.0, 3.0, -4.0], [10.0, 20.0, math.nan, 5.0]]))
+    sample = lsl.pose_sample(pose, FINGERS)
     assert len(sample) == len(LABELS)
     by_label = dict(zip(LABELS, sample, strict=True))
     assert by_label["index_mcp"] == 10.0 and by_label["index_abd"] == 5.0
-    assert math.isnan(by_label["index_dip"])  # a value the message lacks
+    assert math.isnan(by_label["index_dip"])  # a value the estimate lacks
     assert [by_label[f"ring_{j}"] for j in ("mcp", "pip", "dip", "abd")] == [1.5, 2.0, 3.0, -4.0]
-    failed = {**message, "status": "failed"}  # a failed frame has no angles, whatever it carries
+    failed = dataclasses.replace(pose, status=PoseStatus.FAILED)  # no angles, whatever it holds
     assert all(math.isnan(v) for v in lsl.pose_sample(failed, FINGERS))
-    assert all(math.isnan(v) for v in lsl.pose_sample({**message, "fingers": {}}, ["middle"]))
+    assert all(math.isnan(v) for v in lsl.pose_sample(pose, ["middle"]))  # a finger it lacks
 
 
 @pytest.mark.parametrize(("args", "field"), [

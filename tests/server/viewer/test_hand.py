@@ -8,7 +8,8 @@ from scipy.spatial.transform import Rotation
 
 from estimator.kinematics import bone_direction
 from estimator.rig import default_rig
-from server.viewer.hand import angles_of, hand_geometry, joint_quaternions
+from server.live.events import PoseEvent, PoseStatus
+from server.viewer.hand import hand_geometry, joint_quaternions
 
 
 def test_chained_joint_frames_point_bones_as_the_kinematics_do() -> None:
@@ -28,9 +29,12 @@ def test_chained_joint_frames_point_bones_as_the_kinematics_do() -> None:
 def test_bad_shape_and_missing_angles() -> None:
     with pytest.raises(ValueError, match="angles_deg"):
         joint_quaternions(np.zeros((2, 3)))
-    assert angles_of({"fingers": {"index": {"mcp": 1, "pip": 2, "dip": 3}}}, "index") is None
-    assert angles_of({"status": "failed"}, "index") is None
-    got = angles_of({"fingers": {"index": {"mcp": 1, "pip": 2, "dip": 3, "abd": -4}}}, "index")
+    pose = PoseEvent(0, 0.0, PoseStatus.CONVERGED, 0.5, ("index",),
+                     np.array([[1.0, 2.0, 3.0, -4.0]]))
+    assert pose.angles_of("middle") is None  # a finger the pose has no angles of
+    failed = PoseEvent(0, 0.0, PoseStatus.FAILED, float("nan"), ("index",), np.zeros((1, 4)))
+    assert failed.angles_of("index") is None
+    got = pose.angles_of("index")
     assert got is not None and got.tolist() == [1, 2, 3, -4]
 
 
