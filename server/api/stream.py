@@ -12,8 +12,8 @@ from typing import Any
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from estimator.io.poses import JOINTS
-from server.api.access import refuse, websocket_token
 from server.api.deps import DatabaseDep, ManagerDep, SettingsDep
+from server.api.handshake import refuse, websocket_token
 from server.errors import DomainError
 from server.live.events import Message, PoseEvent
 from server.live.fanout import CLOSE, deliver

@@ -16,8 +16,8 @@ from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 from fastapi.responses import HTMLResponse
 from websockets.asyncio.client import ClientConnection
 
-from server.api.access import refuse, websocket_token
 from server.api.deps import DatabaseDep, ManagerDep, SettingsDep, ViewerDep
+from server.api.handshake import refuse, websocket_token
 from server.errors import Conflict, DomainError, Malformed
 from server.live.calibrated import load_inputs
 from server.live.events import PoseEvent
