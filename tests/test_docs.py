@@ -24,10 +24,10 @@ PAGE = re.compile(r"(?<![\w.-])((?:api|conventions|formats|identifiability|thesi
                   r"|architecture)\.md)(?![\w-])")
 #: a path into docs/ (from the repository root, or ../docs/ from a subfolder)
 DOCS_PATH = re.compile(r"(?<![\w./-])((?:\.\./)*docs/[\w./*-]*[\w*])")
-#: a named section: `api.md "Live stream messages"`, `docs/protocol.md, "Control", "Sensor info"`
+#: a named section: `docs/api.md "Live stream messages"`, `docs/protocol.md, "Control", "Sensor info"`
 SECTION = re.compile(r"(?<![\w.-])(?:docs/)?([\w-]+)\.md\)?(?:'s)?,?[ \t]+\(?"
                      r"((?:\"[^\"\n]+\"(?:,[ \t]*)?)+)")
-#: a numbered section: `conventions §3`, `formats.md §7`
+#: a numbered section: `conventions §3`, `docs/formats.md §7`
 NUMBERED = re.compile(r"(?<![\w.-])([\w-]+)(?:\.md)?,? §[ \t]?(\d+)")
 #: Markdown inline links and images `[text](target "title")`, and reference definitions
 LINK = re.compile(r"!?\[[^\]\n]*\]\(\s*<?([^)\s>]+)>?(?:\s+\"[^\"]*\")?\s*\)")

@@ -5,31 +5,50 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import math
 from datetime import datetime
+from typing import Any
 
-from fastapi import APIRouter, HTTPException, WebSocket, WebSocketDisconnect
+from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
-from server.api.access import refuse, still_shared, watching, websocket_token
+from estimator.io.poses import JOINTS
+from server.api.deps import DatabaseDep, ManagerDep, SettingsDep
+from server.api.handshake import refuse, websocket_token
+from server.errors import DomainError
+from server.live.events import Message, PoseEvent
 from server.live.fanout import CLOSE, deliver
-from server.live.manager import Manager
-from server.settings import Settings
-from server.storage.db import Database
+from server.services.access import still_shared, watching
 
 router = APIRouter(tags=["sessions"])
 
 
+def pose_json(pose: PoseEvent) -> dict[str, Any]:
+    """docs/api.md's live pose message: t to 0.1 ms, the residual to 1 nT (null for a failed frame
+    or a residual that is not finite), the angles to 0.01°; a failed frame has no fingers."""
+    failed = pose.failed
+    out: dict[str, Any] = {"seq": pose.seq, "t": round(float(pose.t), 4),
+                           "status": str(pose.status),
+                           "residual_uT": None if failed or not math.isfinite(pose.residual_ut)
+                           else round(float(pose.residual_ut), 3)}
+    out["fingers"] = {} if failed else {
+        f: {j: round(float(a), 2) for j, a in zip(JOINTS, pose.angles_deg[k], strict=True)}
+        for k, f in enumerate(pose.fingers)}
+    return out
+
+
+def as_json(message: Message) -> dict[str, Any]:
+    return pose_json(message) if isinstance(message, PoseEvent) else message
+
+
 @router.websocket("/api/sessions/{session_id}/stream")
-async def stream(websocket: WebSocket, session_id: str, token: str | None = None) -> None:
+async def stream(websocket: WebSocket, session_id: str, db: DatabaseDep, settings: SettingsDep,
+                 manager: ManagerDep, token: str | None = None) -> None:
     """Auth by `?token=` (a user or share token) or an Authorization header. A refused
     handshake gets an HTTP answer with docs/api.md's status (401 bad or expired token, 404 no such
     session) and a JSON `detail`. A share viewer is closed (code 4401) when its share is
     revoked or expires. A viewer may send `{"ack": seq}` now and then, the last pose it has
     shown; it then gets no new pose while fanout.IN_FLIGHT sent are unacknowledged (the poses
     meanwhile are missed: a gap in seq)."""
-    app = websocket.app
-    db: Database = app.state.db
-    settings: Settings = app.state.settings
-    manager: Manager = app.state.manager
     token = websocket_token(websocket, token)
 
     def authorise() -> tuple[str | None, datetime | None, str]:
@@ -38,7 +57,7 @@ async def stream(websocket: WebSocket, session_id: str, token: str | None = None
             return caller.share_id, caller.expires_at, rec.state
     try:
         share_id, expires_at, state = await asyncio.to_thread(authorise)
-    except HTTPException as exc:
+    except DomainError as exc:
         await refuse(websocket, exc)
         return
     await websocket.accept()
@@ -81,7 +100,7 @@ async def stream(websocket: WebSocket, session_id: str, token: str | None = None
                     await websocket.close()
                 break
             if sub.admits(message):
-                await websocket.send_json(message)
+                await websocket.send_json(as_json(message))
     except (WebSocketDisconnect, RuntimeError):
         pass
     finally:

@@ -1,5 +1,5 @@
 """One running recording: the device reader stores every frame; the streaming estimator runs in
-a worker thread, stores its poses and fans them out to viewers.
+a worker thread, stores its poses and fans them out (PoseEvents) to viewers.
 
     device ─frames→ reader ─raw→ batch writer (commits every flush_interval_s)
                            └→ estimator thread ─poses→ batch writer, hub → viewers
@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import asyncio
 import logging
-import math
 import threading
 from collections import deque
 from collections.abc import Awaitable, Callable
@@ -26,21 +25,16 @@ from numpy.typing import NDArray
 from estimator.errors import InputError
 from estimator.solver.result import STATUS_NAMES
 from server.devices.base import Device, DeviceStatus, RawFrame
+from server.live.events import Message, PoseEvent, PoseStatus
 from server.live.fanout import Hub
 from server.live.rate import RateMeter
+from server.states import EstimateState, RecordingState
 from server.storage import models
 from server.storage.db import Database
 from server.storage.frames import FrameRow, PoseRow, insert_frames, insert_poses
 
 log = logging.getLogger("maghand.live")
 FloatArray = NDArray[np.float64]
-
-
-class PoseLike(Protocol):
-    t: float
-    angles_deg: FloatArray
-    status: str
-    residual_ut: float
 
 
 class Estimator(Protocol):
@@ -53,19 +47,6 @@ class Estimator(Protocol):
     def reset(self) -> None: ...
 
 
-def pose_message(seq: int, fingers: list[str], pose: PoseLike) -> dict[str, Any]:
-    """docs/api.md's live message."""
-    failed = pose.status == "failed"
-    out: dict[str, Any] = {"seq": seq, "t": round(float(pose.t), 4), "status": pose.status,
-                           "residual_uT": None if failed or not math.isfinite(pose.residual_ut)
-                           else round(float(pose.residual_ut), 3)}
-    out["fingers"] = {} if failed else {
-        f: {j: round(float(a), 2) for j, a in zip(("mcp", "pip", "dip", "abd"),
-                                                    pose.angles_deg[k], strict=True)}
-        for k, f in enumerate(fingers)}
-    return out
-
-
 class LiveRecording:
     """Runs from `start()` until `stop()` (or the end of a replay)."""
 
@@ -76,7 +57,7 @@ class LiveRecording:
         self.db, self.id, self.device, self.hub = db, recording_id, device, hub
         self.estimator, self.estimate_id = estimator, estimate_id
         self.flush_interval_s, self.max_lag = flush_interval_s, max_lag
-        self.state = "running"
+        self.state: RecordingState = RecordingState.RUNNING
         self.received = 0
         self.last_t = 0.0  # s since the first frame, device clock: the newest frame's
         self.device_gaps = 0
@@ -114,7 +95,8 @@ class LiveRecording:
         self._tasks = [asyncio.create_task(self._read()), asyncio.create_task(self._watch()),
                        asyncio.create_task(self._flush_loop())]
 
-    async def stop(self, state: str = "stopped", message: str = "") -> None:
+    async def stop(self, state: RecordingState = RecordingState.STOPPED,
+                   message: str = "") -> None:
         """Stop reading, let the estimator catch up, write everything, close the viewers.
         Whatever fails on the way, the buffered rows are written and the device is freed."""
         if self._stopping:
@@ -166,7 +148,7 @@ class LiveRecording:
             self._stop_later("the recording ended")
 
     def _stop_later(self, message: str) -> None:
-        task = asyncio.get_running_loop().create_task(self.stop("stopped", message))
+        task = asyncio.get_running_loop().create_task(self.stop(RecordingState.STOPPED, message))
         self._background.add(task)  # the loop keeps only a weak reference
         task.add_done_callback(self._background.discard)
 
@@ -198,12 +180,12 @@ class LiveRecording:
         while True:
             await asyncio.sleep(0.05)
             status = self.device.status
-            if status == DeviceStatus.LOST and self.state == "running":
-                self.state = "device_lost"
-                self.hub.publish(self.id, {"event": "device_lost"})
+            if status == DeviceStatus.LOST and self.state == RecordingState.RUNNING:
+                self.state = RecordingState.DEVICE_LOST
+                self.hub.publish(self.id, {"event": RecordingState.DEVICE_LOST})
                 await asyncio.to_thread(self._flush, False)
-            elif status == DeviceStatus.CONNECTED and self.state == "device_lost":
-                self.state = "running"
+            elif status == DeviceStatus.CONNECTED and self.state == RecordingState.DEVICE_LOST:
+                self.state = RecordingState.RUNNING
                 self._reset_estimator = True
                 self.hub.publish(self.id, {"event": "device_resumed"})
                 await asyncio.to_thread(self._flush, False)
@@ -212,7 +194,7 @@ class LiveRecording:
     def _estimate_loop(self) -> None:
         """Runs until the reader is done and every queued frame is estimated (or skipped)."""
         assert self.estimator is not None
-        fingers = list(self.estimator.fingers)
+        fingers = tuple(self.estimator.fingers)
         while True:
             with self._wake:
                 while not self._queue and not self._reader_done:
@@ -249,9 +231,11 @@ class LiveRecording:
                 self._pose_buf.append(PoseRow(seq, frame.t, status, pose.residual_ut,
                                               pose.angles_deg))
             self.poses_done += 1
-            self._publish(pose_message(seq, fingers, pose))
+            self._publish(PoseEvent(seq, float(pose.t), PoseStatus(pose.status),
+                                    float(pose.residual_ut), fingers,
+                                    np.asarray(pose.angles_deg, dtype=float)))
 
-    def _publish(self, message: dict[str, Any]) -> None:
+    def _publish(self, message: Message) -> None:
         assert self._loop is not None
         self._loop.call_soon_threadsafe(self.hub.publish, self.id, message)
 
@@ -292,7 +276,7 @@ class LiveRecording:
                     if self.estimate_id is not None:
                         est = s.get(models.Estimate, self.estimate_id)
                         assert est is not None
-                        est.state, est.progress = "done", 1.0
+                        est.state, est.progress = EstimateState.DONE, 1.0
                         est.finished_at = rec.stopped_at
             self._stored += len(frames)
         except Exception:
