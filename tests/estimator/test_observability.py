@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from bench.common import FOUR, rig_with, toward_wrist
 from bench.pipeline import Takes
@@ -41,6 +42,7 @@ def test_a_bracket_far_from_the_knuckles_is_reported() -> None:
     assert report["ambiguous"] == [list(pair) for pair in far.ambiguous()]
 
 
+@pytest.mark.slow  # the 4/4 fit with its glide takes 20 s
 def test_the_fit_reports_what_its_rig_tells_apart(four_on_four: Takes) -> None:
     """fit.json's observability: every finger with its best neighbour, on the fitted rig;
     the bench's bracket under the knuckles leaves nothing ambiguous."""
