@@ -7,6 +7,7 @@ from typing import Any
 
 import pytest
 
+from tests.server.live_server import LiveServer
 from tests.web.browser import ARGS, CHROMIUM, sync_api
 
 # Playwright's assertions wait 5 s by default. The pages answer within a second, but with the
@@ -21,3 +22,12 @@ def browser() -> Iterator[Any]:
         b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
         yield b
         b.close()
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
+    """A real server on SQLite with the simulated glove, one per module (a module that needs
+    other settings defines its own)."""
+    srv = LiveServer(tmp_path_factory.mktemp("web") / "d", None).start()
+    yield srv
+    srv.stop()

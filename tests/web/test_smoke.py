@@ -4,22 +4,12 @@ slow tier walks a whole clinic day through the pages."""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from typing import Any
-
-import pytest
 
 from tests.server.live_server import LiveServer
 from tests.web.browser import Errors, log_in, needs_chromium, sync_api
 
 pytestmark = needs_chromium
-
-
-@pytest.fixture(scope="module")
-def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
-    srv = LiveServer(tmp_path_factory.mktemp("smoke") / "d", None).start()
-    yield srv
-    srv.stop()
 
 
 def test_log_in_and_create_a_patient(server: LiveServer, browser: Any) -> None:
