@@ -17,6 +17,12 @@ BACKENDS = [pytest.param("sqlite", marks=pytest.mark.slow),
             pytest.param("postgresql", marks=pytest.mark.slow)]
 
 
+#: the in-process app's simulated glove: its clock ten times real time (a real server's runs at
+#: three); a module whose viewers must keep up with every pose sets IN_PROCESS_GLOVE to fewer
+#: frames per second as well (a viewer's queue holds fanout.QUEUE_SIZE poses)
+IN_PROCESS_GLOVE: dict[str, float] = {"sim_speed": 10}
+
+
 @pytest.fixture(scope="module", params=["in-process", *BACKENDS])
 def server(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
            ) -> Iterator[AnyServer]:
@@ -24,7 +30,9 @@ def server(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFact
     folder = tmp_path_factory.mktemp(f"server-{request.param}")
     srv: AnyServer
     if request.param == "in-process":
-        srv = InProcessServer(folder, None, sim_speed=10).start()
+        srv = InProcessServer(folder, None, **{**IN_PROCESS_GLOVE,
+                                               **getattr(request.module, "IN_PROCESS_GLOVE", {})}
+                              ).start()
     else:
         srv = LiveServer(folder, database_url(request.param)).start()
     yield srv

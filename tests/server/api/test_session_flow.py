@@ -19,6 +19,9 @@ from fhir.resources.R4B.bundle import Bundle
 from tests.server.flow import calibrated_patient, take, wait_until
 from tests.server.in_process import AnyServer
 
+#: in process, the glove's clock runs ten times real time at 30 frames a second: 300 poses a
+#: second, as a real server's glove at three times 100 Hz, which three viewers keep up with
+IN_PROCESS_GLOVE = {"sim_speed": 10, "sim_rate_hz": 30}
 
 def watch(server: AnyServer, session_id: str, token: str, out: list[dict[str, Any]]) -> None:
     """A viewer: every message until the server closes the stream."""
@@ -55,7 +58,8 @@ def finished(server: AnyServer) -> dict[str, Any]:
         threads.append(threading.Thread(target=leave_early, args=(server, session["id"], token)))
         for th in threads:
             th.start()
-        wait_until(lambda: c.get(f"/api/sessions/{session['id']}").json()["live_poses"] > 300)
+        # more than the 300 poses each viewer must get: the viewers subscribe a little late
+        wait_until(lambda: c.get(f"/api/sessions/{session['id']}").json()["live_poses"] > 400)
         stopped = c.post(f"/api/sessions/{session['id']}/stop")
         assert stopped.status_code == 200, stopped.text
         for th in threads:
