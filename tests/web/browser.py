@@ -86,9 +86,11 @@ def changed_pixels(a: Image.Image, b: Image.Image) -> int:
     return sum(1 for v in diff.get_flattened_data() if v)
 
 
-def wait_for_3d_motion(view: Any, seconds: float = 15.0, min_pixels: int = 150) -> int:
+def wait_for_3d_motion(view: Any, seconds: float = 30.0, min_pixels: int = 150) -> int:
     """Screenshots of the 3D view until one differs from the first by `min_pixels` clearly
-    changed pixels (a finger moved); returns that count, 0 if nothing moved in time."""
+    changed pixels (a finger moved); returns that count, 0 if nothing moved in time. The
+    slow tier runs beside a CPU-bound worker, where software WebGL was seen to need more than
+    15 s."""
     first = hand_region(view)
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline:
