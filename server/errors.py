@@ -1,7 +1,7 @@
 """Domain errors: what went wrong in terms of the domain, each with the message a caller sees.
 
 The services, the live layer and the CLI raise and catch these; the API maps each class to
-its HTTP status in one exception handler (server/app.py, `STATUS`)."""
+its HTTP status in one exception handler (server/api/errors.py, `STATUS`)."""
 
 from __future__ import annotations
 

@@ -24,7 +24,7 @@ bearer = OAuth2PasswordBearer(tokenUrl="/api/auth/token", auto_error=False)
 
 def _app_part(name: str) -> Callable[[HTTPConnection], Any]:
     """The dependency returning the app's `name`, set by the lifespan (server/app.py)."""
-    def part(conn: HTTPConnection) -> Any:
+    async def part(conn: HTTPConnection) -> Any:  # async: no worker thread for a lookup
         return getattr(conn.app.state, name)
     part.__name__ = f"get_{name}"
     return part

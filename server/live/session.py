@@ -231,9 +231,10 @@ class LiveRecording:
                 self._pose_buf.append(PoseRow(seq, frame.t, status, pose.residual_ut,
                                               pose.angles_deg))
             self.poses_done += 1
+            angles = np.array(pose.angles_deg, dtype=float)  # every viewer's own, read-only
+            angles.flags.writeable = False
             self._publish(PoseEvent(seq, float(pose.t), PoseStatus(pose.status),
-                                    float(pose.residual_ut), fingers,
-                                    np.asarray(pose.angles_deg, dtype=float)))
+                                    float(pose.residual_ut), fingers, angles))
 
     def _publish(self, message: Message) -> None:
         assert self._loop is not None

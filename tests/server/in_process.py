@@ -36,7 +36,7 @@ class _SharedLoopClient(TestClient):
     start or stop the app (the InProcessServer owns the lifespan)."""
 
     def __init__(self, owner: TestClient, headers: dict[str, str], timeout: float) -> None:
-        super().__init__(owner.app, base_url=BASE_URL, headers=headers)
+        super().__init__(owner.app, base_url=BASE_URL, headers=headers, follow_redirects=False)
         self.portal, self.timeout = owner.portal, timeout
 
     def __enter__(self) -> _SharedLoopClient:
@@ -114,8 +114,8 @@ class InProcessConnection:
         self.close()
 
 
-def _refused(status: int) -> InvalidStatus:
-    return InvalidStatus(Response(status, "refused", Headers()))
+def _refused(status: int, headers: Headers | None = None, body: bytes = b"") -> InvalidStatus:
+    return InvalidStatus(Response(status, "refused", headers or Headers(), body))
 
 
 class InProcessServer:
@@ -130,7 +130,8 @@ class InProcessServer:
         self.settings = Settings(data_dir=data_dir, database_url=database_url,
                                  admin_user=ADMIN[0], admin_password=ADMIN[1], **values)
         self.app = create_app(self.settings)
-        self._client = TestClient(self.app, base_url=BASE_URL)
+        #: as LiveServer's httpx clients: a redirect is an answer, not followed
+        self._client = TestClient(self.app, base_url=BASE_URL, follow_redirects=False)
 
     def start(self) -> InProcessServer:
         self.data_dir.mkdir(parents=True, exist_ok=True)
@@ -156,7 +157,8 @@ class InProcessServer:
         try:
             session.__enter__()
         except WebSocketDenialResponse as denial:
-            raise _refused(denial.status_code) from None
+            raise _refused(denial.status_code, Headers(denial.headers.multi_items()),
+                           denial.content) from None
         except WebSocketDisconnect:
             raise _refused(403) from None
         return InProcessConnection(session)

@@ -5,6 +5,7 @@ may read but not mark; the share list shows a revoked link and never a token."""
 from __future__ import annotations
 
 import json
+from datetime import UTC, datetime
 from typing import Any
 
 from tests.server.flow import expire_share, live_session, new_patient, wait_until
@@ -76,6 +77,8 @@ def test_share_list_shows_state_and_no_token(server: AnyServer) -> None:
         assert listed[keep["id"]]["active"] and not listed[gone["id"]]["active"]
         assert listed[gone["id"]]["revoked_at"] is not None
         assert "token" not in json.dumps(list(listed.values()))
+        left = (datetime.fromisoformat(short["expires_at"]) - datetime.now(UTC)).total_seconds()
+        assert 0 < left <= 6.0  # 0.1 minutes, as asked
         expire_share(server, short["id"])  # its six seconds passed (the browser test waits)
         assert not {s["id"]: s for s in c.get(f"/api/sessions/{sid}/shares").json()
                     }[short["id"]]["active"]
