@@ -150,6 +150,10 @@ async function route() {
 }
 
 let currentUser = null;
-document.getElementById("logout").addEventListener("click", () => { setToken(null); currentUser = null; location.hash = "#/login"; });
+document.getElementById("logout").addEventListener("click", () => {
+  setToken(null); currentUser = null;
+  document.getElementById("who").textContent = "";  // the next user's name, not this one's
+  location.hash = "#/login";
+});
 window.addEventListener("hashchange", route);
 route();
