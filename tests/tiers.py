@@ -12,10 +12,13 @@ import math
 
 from hypothesis import settings
 
+#: a profile's max_examples when a property sets none (Hypothesis' own default); a property's
+#: explicit count is scaled by the loaded profile's share of it
+FULL_EXAMPLES = 100
 #: the share of each property's max_examples the fast profile runs
 FAST_SHARE = 0.15
-settings.register_profile("full", max_examples=100)
-settings.register_profile("fast", max_examples=round(100 * FAST_SHARE))
+settings.register_profile("full", max_examples=FULL_EXAMPLES)
+settings.register_profile("fast", max_examples=round(FULL_EXAMPLES * FAST_SHARE))
 settings.load_profile("fast")  # --hypothesis-profile=full replaces it at configure time
 
 
@@ -23,5 +26,5 @@ def examples(full: int) -> int:
     """A property's example count in the loaded profile: `full` under "full", its share
     under "fast" (at least 3)."""
     loaded = settings.default
-    share = (loaded.max_examples if loaded is not None else 100) / 100
+    share = (loaded.max_examples if loaded is not None else FULL_EXAMPLES) / FULL_EXAMPLES
     return full if share >= 1 else max(3, math.ceil(full * share))

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+import pytest
 from websockets.sync.client import ClientConnection, connect
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -56,7 +57,6 @@ def database_url(backend: str) -> str | None:
     if backend == "sqlite":
         return None
     if not postgres_available():
-        import pytest
         pytest.skip("no PostgreSQL server answers (set MAGHAND_TEST_POSTGRES; CI starts one)")
     return new_postgres_database()
 
