@@ -78,9 +78,11 @@ _STATUS = {int(s): s.name.lower() for s in FrameStatus}
 @dataclass(frozen=True)
 class LivePose:
     """One estimated frame: t (s, as fed); angles_deg (K, 4) θ_MCP, θ_PIP, θ_DIP, φ_MCP in
-    degrees of `fingers`, NaN when failed; status 'converged' | 'bounded' | 'failed';
-    residual_ut: RMS residual per used reading (µT), NaN when failed; reseeded: solved from
-    fresh starts (first frame, or a wrong basin was suspected)."""
+    degrees of `fingers`, NaN when failed; status 'converged' | 'bounded' | 'failed' |
+    'disturbed'; residual_ut: RMS residual per used reading (µT), NaN when failed; reseeded:
+    solved from fresh starts (first frame, or a wrong basin was suspected); sd_deg (K, 4):
+    each angle's standard uncertainty in degrees (calibration included), None when not
+    judged."""
 
     t: float
     fingers: list[str]
@@ -88,6 +90,7 @@ class LivePose:
     status: str
     residual_ut: float
     reseeded: bool
+    sd_deg: FloatArray | None = None
 
 
 class StreamingEstimator:

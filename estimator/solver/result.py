@@ -20,10 +20,13 @@ class FrameStatus(IntEnum):
     BOUNDED = _core.STATUS_BOUNDED      # solved, at least one angle on its bound
     FAILED = _core.STATUS_FAILED        # no estimate (no usable reading, or the solve failed)
     MISFIT = 3  # solved, but its residual says the model does not fit it (estimator.misfit)
+    DISTURBED = 4  # solved, during a magnetic disturbance the model cannot explain
 
 
 #: FrameStatus by value, as stored estimates and their exports spell it
-STATUS_NAMES = ("converged", "bounded", "failed", "misfit")
+STATUS_NAMES = ("converged", "bounded", "failed", "misfit", "disturbed")
+#: the statuses whose angles range of motion and the report leave out (kept, and flagged)
+UNJUDGED = frozenset({FrameStatus.FAILED, FrameStatus.MISFIT, FrameStatus.DISTURBED})
 
 
 @dataclass
@@ -34,7 +37,9 @@ class EstimateResult:
     refined: what the rig refinement on this recording did, empty when it did not run;
     misfit (F,): frames whose residual says the model does not fit them (estimator.misfit),
     and misfit_culprit: 'offsets' or 'model' when they are many enough to warn, else '';
-    rigs: how many rigs' estimates the states are the median of (estimator.consensus)."""
+    rigs: how many rigs' estimates the states are the median of (estimator.consensus);
+    sd_deg (F, K, 4): each angle's standard uncertainty in degrees, pose file order (θ_MCP,
+    θ_PIP, θ_DIP, φ_MCP), calibration included; NaN where failed or not judged."""
 
     t: FloatArray
     fingers: list[str]
@@ -48,6 +53,7 @@ class EstimateResult:
     misfit: NDArray[np.bool_] | None = None
     misfit_culprit: str = ""
     rigs: int = 1
+    sd_deg: FloatArray | None = None
 
     @property
     def n_frames(self) -> int:

@@ -9,13 +9,14 @@ import math
 from datetime import datetime
 from typing import Any
 
+import numpy as np
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from estimator.io.poses import JOINTS
 from server.api.deps import DatabaseDep, ManagerDep, SettingsDep
 from server.api.handshake import refuse, websocket_token
 from server.errors import DomainError
-from server.live.events import Message, PoseEvent
+from server.live.events import FloatArray, Message, PoseEvent, PoseStatus
 from server.live.fanout import CLOSE, deliver
 from server.services.access import still_shared, watching
 
@@ -24,16 +25,25 @@ router = APIRouter(tags=["sessions"])
 
 def pose_json(pose: PoseEvent) -> dict[str, Any]:
     """docs/api.md's live pose message: t to 0.1 ms, the residual to 1 nT (null for a failed frame
-    or a residual that is not finite), the angles to 0.01°; a failed frame has no fingers."""
+    or a residual that is not finite), the angles and their `sd` to 0.01° (`sd` only when the
+    estimator judged every angle); a failed frame has no fingers. A misfit frame is `disturbed`
+    on the wire: docs/api.md knows one status for a frame the model cannot explain."""
     failed = pose.failed
+    status = PoseStatus.DISTURBED if pose.status == PoseStatus.MISFIT else pose.status
     out: dict[str, Any] = {"seq": pose.seq, "t": round(float(pose.t), 4),
-                           "status": str(pose.status),
+                           "status": str(status),
                            "residual_uT": None if failed or not math.isfinite(pose.residual_ut)
                            else round(float(pose.residual_ut), 3)}
-    out["fingers"] = {} if failed else {
-        f: {j: round(float(a), 2) for j, a in zip(JOINTS, pose.angles_deg[k], strict=True)}
-        for k, f in enumerate(pose.fingers)}
+    out["fingers"] = {} if failed else _per_finger(pose.fingers, pose.angles_deg)
+    sd = pose.sd_deg
+    if not failed and sd is not None and bool(np.all(np.isfinite(sd))):
+        out["sd"] = _per_finger(pose.fingers, sd)
     return out
+
+
+def _per_finger(fingers: tuple[str, ...], values: FloatArray) -> dict[str, dict[str, float]]:
+    return {f: {j: round(float(a), 2) for j, a in zip(JOINTS, values[k], strict=True)}
+            for k, f in enumerate(fingers)}
 
 
 def as_json(message: Message) -> dict[str, Any]:

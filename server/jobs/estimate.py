@@ -79,8 +79,10 @@ def run_estimate(db: Database, estimate_id: str, cancelled: threading.Event | No
                 row.finished_at = datetime.now(UTC)
         return
     poses = result.poses()
+    sd = result.sd_deg
     rows = [PoseRow(i, float(result.t[i]), int(result.status[i]),
-                    float(result.residual_ut[i]), poses.angles[i]) for i in range(n)]
+                    float(result.residual_ut[i]), poses.angles[i],
+                    None if sd is None else sd[i]) for i in range(n)]
     with db.session() as s:
         s.execute(delete(models.Pose).where(models.Pose.estimate_id == estimate_id))
         for start in range(0, n, 2000):

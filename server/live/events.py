@@ -22,6 +22,7 @@ class PoseStatus(StrEnum):
     BOUNDED = "bounded"
     FAILED = "failed"
     MISFIT = "misfit"
+    DISTURBED = "disturbed"
 
 
 assert tuple(PoseStatus) == STATUS_NAMES, "PoseStatus must follow the estimator's statuses"
@@ -31,7 +32,8 @@ assert tuple(PoseStatus) == STATUS_NAMES, "PoseStatus must follow the estimator'
 class PoseEvent:
     """One live pose: frame `seq` of the recording at `t` (s since its first frame, device
     clock), `angles_deg` (n_fingers, 4) for `fingers`, columns in the pose file's JOINTS
-    order (θ_MCP, θ_PIP, θ_DIP, φ_MCP)."""
+    order (θ_MCP, θ_PIP, θ_DIP, φ_MCP); `sd_deg` the same shape, each angle's standard
+    uncertainty in degrees, or None when the estimator gave none."""
 
     seq: int
     t: float
@@ -39,6 +41,7 @@ class PoseEvent:
     residual_ut: float
     fingers: tuple[str, ...]
     angles_deg: FloatArray
+    sd_deg: FloatArray | None = None
 
     @property
     def failed(self) -> bool:

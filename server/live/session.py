@@ -47,6 +47,13 @@ class Estimator(Protocol):
     def reset(self) -> None: ...
 
 
+def _read_only(values: FloatArray) -> FloatArray:
+    """Every viewer's own copy, which none can change."""
+    out = np.array(values, dtype=float)
+    out.flags.writeable = False
+    return out
+
+
 class LiveRecording:
     """Runs from `start()` until `stop()` (or the end of a replay)."""
 
@@ -227,14 +234,14 @@ class LiveRecording:
                 log.exception("live estimate of frame %d failed", seq)
                 self.live_skipped += 1
                 continue
+            sd = getattr(pose, "sd_deg", None)
             with self._buf_lock:
                 self._pose_buf.append(PoseRow(seq, frame.t, status, pose.residual_ut,
-                                              pose.angles_deg))
+                                              pose.angles_deg, sd))
             self.poses_done += 1
-            angles = np.array(pose.angles_deg, dtype=float)  # every viewer's own, read-only
-            angles.flags.writeable = False
             self._publish(PoseEvent(seq, float(pose.t), PoseStatus(pose.status),
-                                    float(pose.residual_ut), fingers, angles))
+                                    float(pose.residual_ut), fingers, _read_only(pose.angles_deg),
+                                    None if sd is None else _read_only(sd)))
 
     def _publish(self, message: Message) -> None:
         assert self._loop is not None

@@ -34,6 +34,7 @@ class PoseRow:
     status: int  # index into STATUS_NAMES
     residual_ut: float
     angles: FloatArray  # (K, 4) degrees
+    sd: FloatArray | None = None  # (K, 4) degrees, each angle's standard uncertainty
 
 
 def insert_frames(db: Session, recording_id: str, rows: Sequence[FrameRow]) -> None:
@@ -50,7 +51,9 @@ def insert_poses(db: Session, estimate_id: str, rows: Sequence[PoseRow]) -> None
         db.execute(insert(models.Pose), [
             {"estimate_id": estimate_id, "seq": r.seq, "t": r.t, "status": r.status,
              "residual_ut": None if not np.isfinite(r.residual_ut) else float(r.residual_ut),
-             "angles": np.asarray(r.angles, dtype="<f4").tobytes()} for r in rows])
+             "angles": np.asarray(r.angles, dtype="<f4").tobytes(),
+             "sd": None if r.sd is None else np.asarray(r.sd, dtype="<f4").tobytes()}
+            for r in rows])
 
 
 def load_recording(db: Session, recording: models.Recording) -> Recording:
@@ -72,22 +75,31 @@ def load_recording(db: Session, recording: models.Recording) -> Recording:
 
 @dataclass(frozen=True)
 class StoredPoses:
+    """poses (angles (F, K, 4) degrees); seq (F,); status (F,) STATUS_NAMES; residual_ut (F,)
+    µT, NaN when none; sd (F, K, 4) degrees, NaN where the estimate judged none."""
+
     poses: Poses
     seq: NDArray[np.int64]
     status: list[str]
     residual_ut: FloatArray
+    sd: FloatArray
 
 
 def load_poses(db: Session, estimate: models.Estimate) -> StoredPoses:
     rows = db.execute(select(models.Pose.seq, models.Pose.t, models.Pose.status,
-                             models.Pose.residual_ut, models.Pose.angles)
+                             models.Pose.residual_ut, models.Pose.angles, models.Pose.sd)
                       .where(models.Pose.estimate_id == estimate.id)
                       .order_by(models.Pose.seq)).all()
     k = len(estimate.fingers)
     angles = (np.frombuffer(b"".join(r[4] for r in rows), dtype="<f4").astype(float)
               .reshape(len(rows), k, 4))
+    sd = np.full((len(rows), k, 4), np.nan)
+    for i, r in enumerate(rows):
+        if r[5] is not None:
+            sd[i] = np.frombuffer(r[5], dtype="<f4").reshape(k, 4)
     t = np.array([r[1] for r in rows], dtype=float)
     return StoredPoses(Poses(t, list(estimate.fingers), angles),
                        np.array([r[0] for r in rows], dtype=np.int64),
                        [STATUS_NAMES[r[2]] for r in rows],
-                       np.array([np.nan if r[3] is None else r[3] for r in rows], dtype=float))
+                       np.array([np.nan if r[3] is None else r[3] for r in rows], dtype=float),
+                       sd)

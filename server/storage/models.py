@@ -170,8 +170,10 @@ class Estimate(Base):
 
 
 class Pose(Base):
-    """angles: float32 (K, 4) degrees in the estimate's finger order (NaN when failed);
-    status: 0 converged, 1 bounded, 2 failed, 3 misfit (estimator.solver.FrameStatus)."""
+    """angles: float32 (K, 4) degrees in the estimate's finger order (NaN when failed); sd: the
+    same shape, each angle's standard uncertainty in degrees (NULL when none was judged);
+    status: 0 converged, 1 bounded, 2 failed, 3 misfit, 4 disturbed
+    (estimator.solver.FrameStatus)."""
 
     __tablename__ = "poses"
     estimate_id: Mapped[str] = mapped_column(ForeignKey("estimates.id"), primary_key=True)
@@ -180,6 +182,7 @@ class Pose(Base):
     status: Mapped[int] = mapped_column(SmallInteger)
     residual_ut: Mapped[float | None] = mapped_column(Float, nullable=True)
     angles: Mapped[bytes] = mapped_column(LargeBinary)
+    sd: Mapped[bytes | None] = mapped_column(LargeBinary, nullable=True)
 
 
 class Share(Base):

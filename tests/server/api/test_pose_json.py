@@ -32,6 +32,21 @@ def test_a_failed_pose_has_no_fingers_and_no_residual() -> None:
                                  "fingers": {}}
     unknown = PoseEvent(4, 0.5, PoseStatus.MISFIT, math.inf, ("index",), np.zeros((1, 4)))
     assert pose_json(unknown)["residual_uT"] is None
+    assert pose_json(unknown)["status"] == "disturbed"  # api.md knows no `misfit` on the wire
+
+
+def test_sd_has_the_shape_of_fingers_and_only_when_every_angle_was_judged() -> None:
+    angles = np.array([[10.0, 20.0, 13.3, 1.0]])
+    sd = np.array([[1.234, 2.345, 1.567, 0.5]])
+    pose = PoseEvent(1, 0.1, PoseStatus.DISTURBED, 9.0, ("index",), angles, sd)
+    got = pose_json(pose)
+    assert got["status"] == "disturbed" and got["fingers"]["index"]["mcp"] == 10.0
+    assert got["sd"] == {"index": {"mcp": 1.23, "pip": 2.35, "dip": 1.57, "abd": 0.5}}
+    sd[0, 2] = np.nan
+    assert "sd" not in pose_json(PoseEvent(1, 0.1, PoseStatus.CONVERGED, 0.5, ("index",),
+                                           angles, sd))
+    assert "sd" not in pose_json(PoseEvent(1, 0.1, PoseStatus.CONVERGED, 0.5, ("index",),
+                                           angles))
 
 
 def test_events_go_out_as_they_are() -> None:
