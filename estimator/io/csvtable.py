@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Collection, Iterator
 from pathlib import Path
 from typing import TextIO
 
@@ -14,18 +14,21 @@ from numpy.typing import NDArray
 from estimator.errors import InputError
 
 FloatArray = NDArray[np.float64]
+#: Columns of the server's session exports that hold text (the frame's UTC time, its status):
+#: the pose and recording readers leave them out (their values read as NaN).
+TEXT_COLUMNS = ("utc", "status")
 
 
 def read_table(path: str | Path, required: list[str],
                max_abs: Callable[[str], float] | None = None,
-               why: str = "", progress: Callable[[int], None] | None = None
-               ) -> tuple[list[str], FloatArray]:
+               why: str = "", progress: Callable[[int], None] | None = None,
+               text: Collection[str] = ()) -> tuple[list[str], FloatArray]:
     """Header and values (rows × columns, NaN for empty cells) of a numeric CSV file.
 
     Every column named in `required` must be present; cells must be numbers or empty, and no
     larger in magnitude than max_abs(column name) when given (`why` says why, in the message).
     A UTF-8 byte-order mark (Excel's "CSV UTF-8") is accepted. `progress` is told the
-    characters of every line read.
+    characters of every line read. Columns named in `text` are not parsed (NaN).
     """
     source = str(path)
     try:
@@ -59,6 +62,7 @@ def read_table(path: str | Path, required: list[str],
         raise InputError(source, f"line 1: missing column '{missing[0]}'{more}")
     width = len(header)
     limits = [math.inf if max_abs is None else max_abs(name) for name in header]
+    parsed = [name not in text for name in header]
     data = [(number, row) for number, row in enumerate(rows[1:], start=2)
             if row and not (len(row) == 1 and not row[0].strip())]  # blank lines skipped
     if not data:
@@ -68,19 +72,19 @@ def read_table(path: str | Path, required: list[str],
         if len(row) != width:
             raise InputError(source, f"line {number}: {len(row)} cells, the header has {width}")
         for col, cell in enumerate(row):
-            text = cell.strip()
-            if not text:
+            cell_text = cell.strip()
+            if not cell_text or not parsed[col]:
                 continue
             try:
-                value = float(text)
+                value = float(cell_text)
             except ValueError:
                 raise InputError(source, f"line {number}, column '{header[col]}': "
-                                 f"{text!r} is not a number") from None
+                                 f"{cell_text!r} is not a number") from None
             if not math.isfinite(value):
                 raise InputError(source, f"line {number}, column '{header[col]}': "
-                                 f"{text!r} is not a finite number")
+                                 f"{cell_text!r} is not a finite number")
             if limits[col] < abs(value):
-                raise InputError(source, f"line {number}, column '{header[col]}': {text} is "
+                raise InputError(source, f"line {number}, column '{header[col]}': {cell_text} is "
                                  f"beyond ±{limits[col]:g}{why}")
             out[col] = value
     return header, values

@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from estimator.errors import InputError
-from estimator.io.csvtable import check_time, read_table, write_table
+from estimator.io.csvtable import TEXT_COLUMNS, check_time, read_table, write_table
 from estimator.rig import FINGERS
 
 FloatArray = NDArray[np.float64]
@@ -42,7 +42,7 @@ def write_poses(path: str | Path, poses: Poses) -> None:
 def read_poses(path: str | Path) -> Poses:
     """Read a pose file; its fingers are those with all four columns present."""
     source = str(path)
-    header, values = read_table(path, ["t"])
+    header, values = read_table(path, ["t"], text=TEXT_COLUMNS)
     col = {name: i for i, name in enumerate(header)}
     fingers = [f for f in FINGERS if any(c in col for c in pose_columns([f]))]
     for f in fingers:

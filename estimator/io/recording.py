@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from estimator.errors import InputError
-from estimator.io.csvtable import check_time, read_table, write_table
+from estimator.io.csvtable import TEXT_COLUMNS, check_time, read_table, write_table
 from estimator.rig import Rig
 
 FloatArray = NDArray[np.float64]
@@ -76,9 +76,9 @@ def read_recording(path: str | Path, rig: Rig | None = None,
     if rig is not None:
         ids = rig.sensor_ids
         header, values = read_table(path, ["t", *sensor_columns(ids)], _limit, LIMIT_WHY,
-                                    progress)
+                                    progress, TEXT_COLUMNS)
     else:
-        header, values = read_table(path, ["t"], _limit, LIMIT_WHY, progress)
+        header, values = read_table(path, ["t"], _limit, LIMIT_WHY, progress, TEXT_COLUMNS)
         ids = sensors_in_header(source, header)
     col = {name: i for i, name in enumerate(header)}
     t = values[:, col["t"]]

@@ -1,5 +1,6 @@
-"""Exports (CSV, JSON, BVH, C3D, FHIR) and range-of-motion reports of stored sessions. Both use
-the final (offline) poses once they exist, else the live ones, and say which."""
+"""Exports (CSV, JSON, BVH, C3D, FHIR, and the gap list beside BVH and C3D) and range-of-motion
+reports of stored sessions. Both use the newest finished offline estimate (final or
+re-estimate) once one exists, else the live poses, and say which."""
 
 from __future__ import annotations
 
@@ -13,15 +14,16 @@ from server.audit import audit
 from server.exports.bvh import to_bvh
 from server.exports.c3d import to_c3d
 from server.exports.fhir import to_fhir
-from server.exports.tabular import to_csv, to_json
+from server.exports.tabular import gaps_csv, to_csv, to_json
 from server.reports import session_report
 from server.services import estimates
 from server.services.access import visible_recording
 
 router = APIRouter(tags=["exports"])
-Format = Literal["csv", "json", "bvh", "c3d", "fhir"]
+Format = Literal["csv", "json", "bvh", "c3d", "fhir", "gaps"]
 MEDIA = {"csv": "text/csv", "json": "application/json", "bvh": "text/plain",
-         "c3d": "application/octet-stream", "fhir": "application/fhir+json"}
+         "c3d": "application/octet-stream", "fhir": "application/fhir+json", "gaps": "text/csv"}
+SUFFIX = {"fhir": "fhir.json", "gaps": "gaps.csv"}
 
 
 @router.get("/api/sessions/{session_id}/export")
@@ -39,12 +41,15 @@ def export(session_id: str, user: UserDep, db: DbDep, format: Format = "csv",
         body = to_bvh(data)
     elif format == "c3d":
         body = to_c3d(data)
+    elif format == "gaps":
+        body = gaps_csv(data)
     else:
         body = json.dumps(to_fhir(data, session_report(data)))
     audit(db, user.username, "export", f"session:{rec.id}", f"{format}, {data.which} poses")
-    suffix = "fhir.json" if format == "fhir" else format
+    suffix = SUFFIX.get(format, format)
     return Response(body, media_type=MEDIA[format], headers={
         "X-MagHand-Poses": data.which, "X-MagHand-Estimate": est.id,
+        "X-MagHand-Gaps": str(len(data.timeline.gaps)),
         "Content-Disposition": f'attachment; filename="session-{rec.id}.{suffix}"'})
 
 

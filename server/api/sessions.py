@@ -62,9 +62,25 @@ async def stop_session(session_id: str, database: DatabaseDep, user: UserDep,
              status_code=status.HTTP_202_ACCEPTED)
 def reestimate(session_id: str, body: EstimateCreate, user: UserDep, db: DbDep,
                manager: ManagerDep) -> models.Estimate:
-    """Re-estimate a stored session with another calibration or model (a background job)."""
-    return sessions.reestimate(db, manager, user, session_id, body.profile_id, body.iron_id,
-                               body.fit_id, body.model)
+    """Re-estimate a stored session (a background job): with its own calibration and model,
+    or the ones named."""
+    return sessions.reestimate(db, manager, user, session_id, body)
+
+
+@router.get("/{session_id}/estimates", response_model=list[EstimateRead])
+def list_estimates(session_id: str, db: DbDep, settings: SettingsDep,
+                   token: TokenDep) -> list[EstimateRead]:
+    """The session's estimates, oldest first, with each one's state and progress."""
+    _, rec = recording_caller(db, settings, token, session_id)
+    return sessions.estimates_of(db, rec)
+
+
+@router.get("/{session_id}/estimates/{estimate_id}", response_model=EstimateRead)
+def get_estimate(session_id: str, estimate_id: str, db: DbDep, settings: SettingsDep,
+                 token: TokenDep) -> EstimateRead:
+    """One estimate: its state, progress (0…1 while it runs) and message."""
+    _, rec = recording_caller(db, settings, token, session_id)
+    return sessions.estimate_of(db, rec, estimate_id)
 
 
 @router.post("/{session_id}/share", response_model=ShareRead, status_code=status.HTTP_201_CREATED)

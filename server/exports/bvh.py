@@ -8,8 +8,14 @@ l1, l2, l3 along the bone's local +x (fingers straight at zero rotation). Every 
 channels `Zrotation Yrotation Xrotation`, i.e. local rotation R_z(z) R_y(y) R_x(x) in degrees
 (BVH's order: the first channel is the outermost rotation); the MCP gets z = φ_MCP and
 y = θ_MCP, so the proximal bone points along R_z(φ) R_y(θ_MCP) e_x exactly as in
-estimator.kinematics, the PIP y = θ_PIP and the DIP y = θ_DIP. Frames not estimated hold the
-last estimate (the first estimate before it).
+estimator.kinematics, the PIP y = θ_PIP and the DIP y = θ_DIP.
+
+BVH has one frame time and no place for anything else, so the motion is the session's
+timeline (server.timeline): one frame per frame interval, the frames missing in a gap
+included, so the file lasts as long as the session. A frame without a pose (a gap's, a failed
+one) holds the last estimate (the first estimate before it). Which frames those are is beside
+the file: the CSV export's rows are the BVH's frames one for one (with status, residual and
+each angle's sd), and `format=gaps` lists the gaps with their first and last frame.
 """
 
 from __future__ import annotations
@@ -48,7 +54,8 @@ def _hierarchy(data: SessionData) -> list[str]:
 
 
 def motion_channels(data: SessionData) -> FloatArray:
-    """(F, 6 + 9 K) channel values in the hierarchy's order (degrees; root translation 0)."""
+    """(S, 6 + 9 K) channel values of the timeline's rows in the hierarchy's order (degrees;
+    root translation 0)."""
     angles, _ = held_angles(data)
     n, k = angles.shape[:2]
     joints = np.zeros((n, k, 3, 3))  # frame, finger, joint (mcp, pip, dip), channel (z, y, x)
@@ -60,10 +67,10 @@ def motion_channels(data: SessionData) -> FloatArray:
 
 
 def to_bvh(data: SessionData) -> str:
-    """The BVH text: hierarchy from the rig (mm), one motion frame per pose, Frame Time = the
-    median frame interval; needs at least two frames."""
+    """The BVH text: hierarchy from the rig (mm), one motion frame per row of the timeline
+    (poses and gaps' frames), Frame Time = the median frame interval; needs two frames."""
     dt = frame_interval(data)
     lines = _hierarchy(data)
-    lines += ["MOTION", f"Frames: {data.n_frames}", f"Frame Time: {dt:.6f}"]
+    lines += ["MOTION", f"Frames: {data.timeline.n_slots}", f"Frame Time: {dt:.6f}"]
     lines += [" ".join(f"{v:.4f}" for v in row) for row in motion_channels(data)]
     return "\n".join(lines) + "\n"

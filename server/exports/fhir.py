@@ -11,16 +11,23 @@ joint: the MCP with SNOMED CT 70420003 (metacarpophalangeal joint structure); th
 with the project's joint CodeSystem (`JOINT_SYSTEM`), as we could not verify SNOMED CT codes for
 "proximal/distal interphalangeal joint of finger" here. Units: UCUM `deg`. Status `final` for
 the offline re-estimate, `preliminary` for the live poses.
+
+The session's timeline is in every Observation's note (the time without poses, per kind of
+gap, and the time flagged disturbed: the range of motion is of the rest), and each event mark
+is an Observation of its own (code `session-mark`, effectiveDateTime = the session's start +
+the mark's time, valueString = its label).
 """
 
 from __future__ import annotations
 
 import uuid
 from collections.abc import Mapping
+from datetime import timedelta
 from typing import Any
 
 from estimator.errors import InputError
 from server.exports.model import SIGN_CONVENTION, SessionData
+from server.timeline import status_runs
 
 #: The project's base for its FHIR identifiers and code systems; a site may use its own URL.
 FHIR_BASE = "urn:maghand:fhir"
@@ -53,7 +60,10 @@ MEASURES: dict[str, tuple[str, str]] = {
     "dip": ("dip-flexion-arom", "DIP flexion/extension active range of motion (derived: 2/3 PIP)"),
     "abd": ("mcp-abduction-arom", "MCP abduction/adduction active range of motion"),
     "tam": ("total-active-motion", "Total active motion of a finger (ASSH)"),
+    "mark": ("session-mark", "Event marked during the session"),
 }
+#: How a note names each kind of gap (server.timeline.GAP_KINDS).
+GAP_WORDS = {"lost": "link lost", "skipped": "not estimated", "failed": "estimate failed"}
 COMPONENTS = {"min": "Most extended angle (extension negative)",
               "max": "Most flexed angle (flexion positive)"}
 
@@ -74,6 +84,30 @@ def _value(target: dict[str, Any], value: float | None) -> None:
         target["valueQuantity"] = _degrees(value)
 
 
+def _when(data: SessionData, seconds: float = 0.0) -> str:
+    return (data.started_at + timedelta(seconds=seconds)).isoformat().replace("+00:00", "Z")
+
+
+def timeline_note(data: SessionData) -> str:
+    """The session's time without poses per kind of gap, and its disturbed time, in words."""
+    line = data.timeline
+    parts = []
+    for kind, words in GAP_WORDS.items():
+        spans = [g for g in line.gaps if g.kind == kind]
+        if spans:
+            total = sum(g.t_end - g.t_start for g in spans)
+            parts.append(f"{total:.1f} s {words} ({len(spans)} stretch"
+                         f"{'es' if len(spans) > 1 else ''})")
+    flagged = status_runs(line.times, line.row_status, ("disturbed", "misfit"), "disturbed",
+                          line.dt)
+    if flagged:
+        parts.append(f"{sum(g.t_end - g.t_start for g in flagged):.1f} s magnetically "
+                     "disturbed")
+    duration = line.n_slots * line.dt
+    return (f"Session of {duration:.1f} s; " + ("without poses or flagged: " + "; ".join(parts)
+            if parts else "no gap") + ".")
+
+
 def _observation(data: SessionData, patient: str, finger: str, measure: str,
                  value: float | None) -> dict[str, Any]:
     code, display = MEASURES[measure]
@@ -91,10 +125,10 @@ def _observation(data: SessionData, patient: str, finger: str, measure: str,
         "code": {"coding": [{"system": CODE_SYSTEM, "code": code, "display": display}],
                  "text": f"{text}: {display}"},
         "subject": {"reference": patient, "display": data.patient_name},
-        "effectiveDateTime": data.started_at.isoformat().replace("+00:00", "Z"),
+        "effectiveDateTime": _when(data),
         "bodySite": {"coding": body, "text": text},
         "note": [{"text": f"MagHand session {data.session_id}, {data.which} poses; "
-                          f"{SIGN_CONVENTION}."}],
+                          f"{SIGN_CONVENTION}."}, {"text": timeline_note(data)}],
     }
     _value(resource, value)
     return resource
@@ -128,6 +162,18 @@ def to_fhir(data: SessionData, report: Mapping[str, Any]) -> dict[str, Any]:
                                               f"({entry['tam']['percent_of_normal']} % of "
                                               f"{entry['tam']['normal']:g}°)"}]
         entries.append({"fullUrl": _urn(data.session_id, finger, "tam"), "resource": tam})
+    for number, mark in enumerate(data.marks):
+        code, display = MEASURES["mark"]
+        entries.append({"fullUrl": _urn(data.session_id, "mark", str(number)), "resource": {
+            "resourceType": "Observation",
+            "status": "final",
+            "code": {"coding": [{"system": CODE_SYSTEM, "code": code, "display": display}],
+                     "text": display},
+            "subject": {"reference": patient, "display": data.patient_name},
+            "effectiveDateTime": _when(data, mark.t),
+            "valueString": mark.label,
+            "note": [{"text": f"MagHand session {data.session_id}, {mark.t:.3f} s from its "
+                              "first frame"}]}})
     return {
         "resourceType": "Bundle",
         "identifier": {"system": f"{FHIR_BASE}:session-id", "value": data.session_id},

@@ -9,7 +9,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from datetime import datetime, timedelta
-from typing import Any, Literal
+from functools import cached_property
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,6 +21,7 @@ from estimator.io.recording import Recording
 from estimator.kinematics import bone_direction
 from estimator.rig import Rig
 from estimator.solver.result import STATUS_NAMES
+from server.timeline import Timeline, timeline
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -28,6 +30,13 @@ SOURCE = "session data"
 #: The sign convention of every angle we export (docs/conventions.md), stated in files and reports.
 SIGN_CONVENTION = ("flexion positive, extension (hyperextension) negative; ab/adduction "
                    "positive towards the hand frame's +y (radial side of a right hand)")
+
+
+class Mark(NamedTuple):
+    """An event mark: t s on the session's clock (as the poses), its label."""
+
+    t: float
+    label: str
 
 
 @dataclass(frozen=True)
@@ -39,7 +48,12 @@ class SessionData:
     model does not fit: estimator.misfit); residual_ut (F,) µT;
     which: 'final' (the offline re-estimate) or 'live' (the poses shown during the session);
     raw: the recording the poses came from (same frames), or None; calibration: a free-form
-    description of the calibration used. Validated on construction (InputError naming the field).
+    description of the calibration used; sd (F, K, 4) degrees, each angle's standard
+    uncertainty, NaN where none (None: none at all; `angle_sd` is always the array); seq (F,)
+    each pose's frame index in the recording (None: 0…F−1; `frame_seq` is always the array); recorded: the frames the recording holds (default: up to the
+    last pose); marks: the session's event marks. Validated on construction (InputError
+    naming the field). `timeline` lays the poses on the frame grid with the session's gaps
+    (server.timeline).
     """
 
     session_id: str
@@ -54,6 +68,10 @@ class SessionData:
     which: Literal["final", "live"]
     raw: Recording | None = None
     calibration: dict[str, Any] = field(default_factory=dict)
+    sd: FloatArray | None = None
+    seq: NDArray[np.int64] | None = None
+    recorded: int | None = None
+    marks: Sequence[Mark] = ()
 
     def __post_init__(self) -> None:
         for name in ("session_id", "patient_id"):
@@ -95,8 +113,22 @@ class SessionData:
                              f"the poses' {n} times")
         if not isinstance(self.calibration, dict):
             raise InputError(SOURCE, "field 'calibration' must be a dict")
+        sd = np.full((n, k, 4), np.nan) if self.sd is None else np.asarray(self.sd, dtype=float)
+        if sd.shape != (n, k, 4):
+            raise InputError(SOURCE, f"field 'sd' has shape {sd.shape}, expected ({n}, {k}, 4)")
+        seq = np.arange(n) if self.seq is None else np.asarray(self.seq)
+        if seq.shape != (n,) or (n and (seq[0] < 0 or np.any(np.diff(seq) <= 0))):
+            raise InputError(SOURCE, f"field 'seq' must be an increasing ({n},) array of frame "
+                             "indices from 0")
+        if self.recorded is not None and n and not int(seq[-1]) < self.recorded:
+            raise InputError(SOURCE, f"field 'recorded': {self.recorded} frames, but a pose is "
+                             f"of frame {int(seq[-1])}")
+        marks = tuple(Mark(float(m[0]), str(m[1])) for m in self.marks)
+        if not all(np.isfinite(m.t) for m in marks):
+            raise InputError(SOURCE, "field 'marks': a mark's time must be finite")
         object.__setattr__(self, "status", status)
         object.__setattr__(self, "residual_ut", residual)
+        object.__setattr__(self, "marks", marks)
 
     @property
     def n_frames(self) -> int:
@@ -105,6 +137,23 @@ class SessionData:
     @property
     def fingers(self) -> list[str]:
         return list(self.poses.fingers)
+
+    @property
+    def angle_sd(self) -> FloatArray:
+        """(F, K, 4) degrees, NaN where there is none."""
+        k = len(self.poses.fingers)
+        return (np.full((self.n_frames, k, 4), np.nan) if self.sd is None
+                else np.asarray(self.sd, dtype=float))
+
+    @property
+    def frame_seq(self) -> NDArray[np.int64]:
+        """(F,) each pose's frame index in the recording."""
+        return np.arange(self.n_frames) if self.seq is None else np.asarray(self.seq, np.int64)
+
+    @cached_property
+    def timeline(self) -> Timeline:
+        """The poses on the frame grid, with the session's gaps (server.timeline)."""
+        return timeline(self.poses.t, self.frame_seq, self.status, recorded=self.recorded)
 
 
 def pose_angles(data: SessionData) -> FloatArray:
@@ -115,9 +164,10 @@ def pose_angles(data: SessionData) -> FloatArray:
 
 
 def held_angles(data: SessionData) -> tuple[FloatArray, BoolArray]:
-    """(F, K, 4) degrees where a value not estimated holds the last estimate (the first estimate
-    before it; 0 if a column was never estimated), and the (F, K) mask of fingers estimated."""
-    angles = pose_angles(data)
+    """(S, K, 4) degrees on the timeline's rows (S: poses and gaps' frames), where a value not
+    estimated holds the last estimate (the first estimate before it; 0 if a column was never
+    estimated), and the (S, K) mask of fingers estimated."""
+    angles = data.timeline.spread(pose_angles(data))
     missing = np.isnan(angles)
     n = angles.shape[0]
     index = np.where(missing, 0, np.arange(n)[:, None, None])
@@ -130,11 +180,11 @@ def held_angles(data: SessionData) -> tuple[FloatArray, BoolArray]:
 
 
 def frame_interval(data: SessionData) -> float:
-    """The median frame interval (s); needs at least two frames."""
+    """The median frame interval (s), the timeline's; needs at least two frames."""
     if data.n_frames < 2:
         raise InputError(SOURCE, f"field 'poses.t': {data.n_frames} frame(s); at least 2 are "
                          "needed for a frame rate")
-    return float(np.median(np.diff(data.poses.t)))
+    return data.timeline.dt
 
 
 def joint_positions_mm(rig: Rig, fingers: Sequence[str], angles: FloatArray) -> FloatArray:
@@ -155,5 +205,5 @@ def joint_positions_mm(rig: Rig, fingers: Sequence[str], angles: FloatArray) -> 
     return np.concatenate([start, mcp[None, :, None, :] + steps], axis=2)
 
 
-__all__ = ["JOINTS", "SIGN_CONVENTION", "SessionData", "frame_interval", "held_angles",
+__all__ = ["JOINTS", "SIGN_CONVENTION", "Mark", "SessionData", "frame_interval", "held_angles",
            "joint_positions_mm", "pose_angles"]

@@ -17,7 +17,7 @@ from server.storage.db import Database
 
 class Manager:
     def __init__(self, settings: Settings, db: Database, devices: dict[str, Device]) -> None:
-        self.db = db
+        self.db, self.settings = db, settings
         self.hub = Hub()
         self.jobs = Jobs(db)
         self.devices = DeviceRegistry(devices, settings.ble_backend)
@@ -30,9 +30,12 @@ class Manager:
 
     def recover(self) -> int:
         """Recordings a killed server left running are interrupted (their number); pending
-        estimates resume."""
-        count = recover(self.db)
+        estimates resume, and each interrupted session's final estimate is queued."""
+        count, sessions = recover(self.db)
         self.jobs.resume()
+        if self.settings.final_estimate:
+            for recording_id in sessions:
+                self.jobs.queue_final(recording_id)
         return count
 
     async def shutdown(self) -> None:

@@ -5,8 +5,9 @@ the ones a killed server left behind marked interrupted at start."""
 from __future__ import annotations
 
 import asyncio
+from datetime import timedelta
 
-from sqlalchemy import update
+from sqlalchemy import func, select, update
 
 from server.devices.base import Activity, Device
 from server.jobs.estimate import Jobs
@@ -20,14 +21,26 @@ from server.storage import models
 from server.storage.db import Database
 
 
-def recover(db: Database) -> int:
-    """Recordings a killed server left running are interrupted, a fit it left running is
-    rejected, their live estimates done; the number of recordings interrupted."""
+def recover(db: Database) -> tuple[int, list[str]]:
+    """Recordings a killed server left running are interrupted, stopped at their last stored
+    frame; a fit it left running is rejected; their live estimates done. The number of
+    recordings interrupted, and the ids of the sessions among them with live poses (their
+    final estimate is to be queued)."""
     with db.session() as s:
-        result = s.execute(update(models.Recording)
-                           .where(models.Recording.state.in_(LIVE_STATES))
-                           .values(state=RecordingState.INTERRUPTED,
-                                   message="the server stopped while recording"))
+        left = list(s.scalars(select(models.Recording)
+                              .where(models.Recording.state.in_(LIVE_STATES))))
+        sessions = []
+        for rec in left:
+            last_t = s.scalar(select(func.max(models.RawFrame.t))
+                              .where(models.RawFrame.recording_id == rec.id))
+            rec.state = RecordingState.INTERRUPTED
+            rec.message = "the server stopped while recording"
+            rec.stopped_at = rec.started_at + timedelta(seconds=float(last_t or 0.0))
+            live = s.scalars(select(models.Estimate.id).where(
+                models.Estimate.recording_id == rec.id,
+                models.Estimate.kind == EstimateKind.LIVE)).first()
+            if rec.kind == "session" and live is not None and last_t is not None:
+                sessions.append(rec.id)
         s.execute(update(models.Recording).where(models.Recording.state == RecordingState.FITTING)
                   .values(state=RecordingState.REJECTED, message="the server stopped during "
                           "the fit: record the gesture again"))
@@ -35,7 +48,7 @@ def recover(db: Database) -> int:
                   .where(models.Estimate.kind == EstimateKind.LIVE,
                          models.Estimate.state == EstimateState.RUNNING)
                   .values(state=EstimateState.DONE, message="interrupted with the recording"))
-        return int(getattr(result, "rowcount", 0) or 0)
+        return len(left), sessions
 
 
 class LiveRecordings:

@@ -109,7 +109,10 @@ class EstimateRead(BaseModel):
 
 
 class EstimateCreate(BaseModel):
-    model: Literal["cylinder", "dipole"] = "cylinder"
+    """A re-estimate: each field left out is the session's own (its live estimate's model, the
+    calibration it was recorded with); `iron_id` / `fit_id` given as null estimate without."""
+
+    model: Literal["cylinder", "dipole"] | None = None
     iron_id: str | None = None
     fit_id: str | None = None
     profile_id: str | None = None

@@ -1,5 +1,6 @@
-"""Which poses of a stored session an export or a report uses (the final estimate once it
-exists, else the live one), the session's data for the exporters, and the reports."""
+"""Which poses of a stored session an export or a report uses (the newest finished offline
+estimate, final or re-estimate, once one exists, else the live one), the session's data for
+the exporters, and the reports."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from sqlalchemy.orm import Session
 
 from server.audit import audit
 from server.errors import Conflict, NotFound
-from server.exports.model import SessionData
+from server.exports.model import Mark, SessionData
 from server.live.calibrated import load_inputs
 from server.reports import progress_report, session_report
 from server.services.access import visible_patient
@@ -22,7 +23,17 @@ from server.storage.frames import load_poses, load_recording
 NO_POSES = "the session has no poses yet"
 
 
+def default_estimate(estimates: list[models.Estimate]) -> models.Estimate | None:
+    """What a report or an export uses unless told: the offline estimate (final or
+    re-estimate) that finished last, else the live one; None when there is neither."""
+    done = [e for e in estimates if e.kind != EstimateKind.LIVE and e.state == EstimateState.DONE]
+    if done:
+        return max(done, key=lambda e: (e.finished_at or e.created_at, e.created_at))
+    return next((e for e in estimates if e.kind == EstimateKind.LIVE), None)
+
+
 def chosen_estimate(db: Session, rec: models.Recording, estimate_id: str | None) -> models.Estimate:
+    """The estimate named (Conflict while an offline one is not done), else the default."""
     estimates = list(db.scalars(select(models.Estimate).where(
         models.Estimate.recording_id == rec.id).order_by(models.Estimate.created_at.desc())))
     if estimate_id is not None:
@@ -32,11 +43,10 @@ def chosen_estimate(db: Session, rec: models.Recording, estimate_id: str | None)
                     raise Conflict(f"estimate '{estimate_id}' is {e.state}")
                 return e
         raise NotFound(f"no estimate '{estimate_id}' of this session")
-    for kind in (EstimateKind.FINAL, EstimateKind.LIVE):
-        for e in estimates:
-            if e.kind == kind and (e.state == EstimateState.DONE or kind == EstimateKind.LIVE):
-                return e
-    raise Conflict(NO_POSES)
+    chosen = default_estimate(estimates)
+    if chosen is None:
+        raise Conflict(NO_POSES)
+    return chosen
 
 
 def session_data(db: Session, rec: models.Recording, estimate: models.Estimate,
@@ -61,7 +71,9 @@ def session_data(db: Session, rec: models.Recording, estimate: models.Estimate,
         poses=stored.poses, status=stored.status, residual_ut=stored.residual_ut, which=which,
         raw=recording, calibration={"estimate_id": estimate.id, "estimate": estimate.kind,
                                     "model": estimate.model, "profile_id": estimate.profile_id,
-                                    "iron_id": estimate.iron_id, "fit_id": estimate.fit_id})
+                                    "iron_id": estimate.iron_id, "fit_id": estimate.fit_id},
+        sd=stored.sd, seq=stored.seq, recorded=max(rec.frame_count, int(stored.seq[-1]) + 1),
+        marks=[Mark(m.t, m.label) for m in marks_of(db, rec.id)])
 
 
 def report(db: Session, rec: models.Recording, estimate_id: str | None) -> dict[str, Any]:

@@ -11,7 +11,7 @@ from sqlalchemy.orm import Session
 from server.audit import audit
 from server.errors import Conflict, Invalid, NotFound
 from server.live.manager import Manager
-from server.schemas import EstimateRead, SessionRead
+from server.schemas import EstimateCreate, EstimateRead, SessionRead
 from server.schemas.marks import MarkRead, ShareListed
 from server.security import new_share_token, token_digest
 from server.services.access import changeable_recording, visible_patient
@@ -21,12 +21,28 @@ from server.storage import models
 from server.storage.db import Database
 
 
+def _estimates(db: Any, rec: models.Recording) -> list[models.Estimate]:
+    return list(db.scalars(select(models.Estimate).where(
+        models.Estimate.recording_id == rec.id).order_by(models.Estimate.created_at)))
+
+
+def estimates_of(db: Session, rec: models.Recording) -> list[EstimateRead]:
+    """The recording's estimates, oldest first."""
+    return [EstimateRead.model_validate(e) for e in _estimates(db, rec)]
+
+
+def estimate_of(db: Session, rec: models.Recording, estimate_id: str) -> EstimateRead:
+    est = db.get(models.Estimate, estimate_id)
+    if est is None or est.recording_id != rec.id:
+        raise NotFound(f"no estimate '{estimate_id}' of this session")
+    return EstimateRead.model_validate(est)
+
+
 def session_read(db: Any, rec: models.Recording, running: Any = None) -> SessionRead:
     """The session with its estimates; the running recording's counters while it runs."""
-    estimates = list(db.scalars(select(models.Estimate).where(
-        models.Estimate.recording_id == rec.id).order_by(models.Estimate.created_at)))
+    estimates = _estimates(db, rec)
     final = [e for e in estimates
-             if e.kind == EstimateKind.FINAL and e.state == EstimateState.DONE]
+             if e.kind != EstimateKind.LIVE and e.state == EstimateState.DONE]
     live = [e for e in estimates if e.kind == EstimateKind.LIVE]
     live_poses = running.poses_done if running is not None else (
         db.scalar(select(func.count()).select_from(models.Pose)
@@ -64,17 +80,22 @@ def list_sessions(db: Session, manager: Manager, user: models.User,
 
 
 def reestimate(db: Session, manager: Manager, user: models.User, session_id: str,
-               profile_id: str | None, iron_id: str | None, fit_id: str | None,
-               model: str) -> models.Estimate:
-    """A queued offline estimate of a stopped session with another calibration or model,
-    committed and handed to the jobs."""
+               body: EstimateCreate) -> models.Estimate:
+    """A queued offline estimate of a stopped session, committed and handed to the jobs: with
+    the session's own calibration (profile, iron, fit) and model unless the body names others
+    (an iron_id / fit_id given as null: without)."""
     rec = changeable_recording(db, user, session_id)
     if rec.id in manager.running:
         raise Conflict("stop the session first")
-    for key, kind, given in (("iron_id", "iron", iron_id), ("fit_id", "fit", fit_id)):
-        if given:
-            check_calibration(db, rec.patient_id, key, kind, given)
-    profile_id = profile_id or rec.profile_id
+    given = body.model_fields_set
+    iron_id = body.iron_id if "iron_id" in given else rec.iron_id
+    fit_id = body.fit_id if "fit_id" in given else rec.fit_id
+    for key, kind, chosen in (("iron_id", "iron", iron_id), ("fit_id", "fit", fit_id)):
+        if chosen and key in given:
+            check_calibration(db, rec.patient_id, key, kind, chosen)
+    live = next((e for e in _estimates(db, rec) if e.kind == EstimateKind.LIVE), None)
+    model = body.model or (live.model if live is not None else "cylinder")
+    profile_id = body.profile_id or rec.profile_id
     profile = db.get(models.HandProfile, profile_id) if profile_id else None
     if profile is None or profile.patient_id != rec.patient_id:
         raise Invalid(f"profile_id: no hand profile '{profile_id}' of this patient")

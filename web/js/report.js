@@ -2,6 +2,7 @@
 // and a patient's session history with progress across sessions as plots.
 import { api, download } from "./api.js";
 import { errorBox, fmt, h, show, when } from "./dom.js";
+import { estimateCard } from "./estimate.js";
 import { pointsPlot } from "./plot.js";
 
 const EXPORTS = [["csv", "CSV"], ["json", "JSON"], ["bvh", "BVH"], ["c3d", "C3D"], ["fhir", "FHIR"]];
@@ -27,7 +28,9 @@ export async function reportPage(sessionId) {
   const err = errorBox();
   const rep = (await api(`/api/sessions/${sessionId}/report`)).data;
   const patient = (await api(`/api/patients/${rep.patient_id}`)).data;
-  const body = [h("p", { class: "muted" }, `Session of ${when(rep.started_at)}, ${rep.n_frames} frames, ${rep.poses} poses. ${rep.sign_convention}.`)];
+  const page = location.hash;  // re-rendered with the final estimate only if still shown
+  const status = await estimateCard(sessionId, rep, () => { if (location.hash === page) reportPage(sessionId); });
+  const body = [status, h("p", { class: "muted" }, `Session of ${when(rep.started_at)}, ${rep.n_frames} frames, ${rep.poses} poses. ${rep.sign_convention}.`)];
   for (const [f, fr] of Object.entries(rep.fingers)) {
     const rows = Object.entries(fr.joints).filter(([j]) => j !== "abd").map(([j, jt]) => h("tr", { "data-rom": `${f}.${j}` },
       h("th", {}, j.toUpperCase()), h("td", {}, `${fmt(jt.min)}° to ${fmt(jt.max)}°`), h("td", {}, `arc ${fmt(jt.arc)}°`),

@@ -24,14 +24,31 @@ def data() -> SessionData:
     return simulated_session()
 
 
-def test_csv_is_exactly_the_pose_file(data: SessionData, tmp_path: Path) -> None:
+def test_csv_holds_the_pose_file_with_status_residual_time_and_sd(
+        data: SessionData, tmp_path: Path) -> None:
     path = tmp_path / "poses.csv"
     write_poses(path, data.poses)  # the estimator's writer: the reference
-    assert to_csv(data) == path.read_text(encoding="utf-8")
+    reference = list(csv.reader(path.open(encoding="utf-8")))
     rows = list(csv.reader(io.StringIO(to_csv(data))))
-    assert rows[0][:5] == ["t", "index_mcp", "index_pip", "index_dip", "index_abd"]
-    assert rows[1 + FAILED[0]][1:] == [""] * 16  # a failed frame keeps its row, empty cells
-    assert rows[1 + FAILED[0]][0] != ""
+    assert rows[0][:8] == ["t", "utc", "status", "residual_uT", "index_mcp", "index_pip",
+                           "index_dip", "index_abd"]
+    assert rows[0][20:22] == ["index_mcp_sd", "index_pip_sd"] and len(rows[0]) == 36
+    pose = [0, *range(4, 20)]
+    assert [[r[i] for i in pose] for r in rows] == reference  # the pose file's cells, exactly
+    assert rows[1 + FAILED[0]][4:] == [""] * 32  # a failed frame keeps its row, empty cells
+    assert rows[1 + FAILED[0]][2] == "failed" and rows[1 + FAILED[0]][3] == ""
+    assert rows[1][1] == "2024-03-05T09:30:00.000Z" and rows[2][1] == "2024-03-05T09:30:00.020Z"
+    assert rows[1][3] == "0.5000" and rows[8][2] == "bounded"  # every 7th frame is bounded
+    assert all(cell == "" for cell in rows[1][20:])  # no uncertainty given: empty
+
+
+def test_csv_sd_columns_hold_each_angles_uncertainty(data: SessionData) -> None:
+    sd = np.full(data.poses.angles.shape, np.nan)
+    sd[5] = np.arange(16).reshape(4, 4) / 10
+    rows = list(csv.reader(io.StringIO(to_csv(replace(data, sd=sd)))))
+    assert rows[6][20:36] == [f"{v / 10:.4f}" for v in range(16)]
+    assert rows[6][rows[0].index("ring_pip_sd")] == "0.9000"
+    assert rows[7][20] == ""
 
 
 def test_failed_status_empties_the_row_even_with_angles(data: SessionData, tmp_path: Path) -> None:
@@ -48,7 +65,7 @@ def test_csv_with_raw_reads_back_as_poses_and_recording(data: SessionData, tmp_p
     path = tmp_path / "export.csv"
     path.write_text(to_csv(data, raw=True), encoding="utf-8")
     header = path.read_text(encoding="utf-8").splitlines()[0].split(",")
-    assert header[17:20] == ["s0_x", "s0_y", "s0_z"]
+    assert header[36:39] == ["s0_x", "s0_y", "s0_z"]
     assert header[-4:] == ["qw", "qx", "qy", "qz"]
     poses = read_poses(path)
     assert poses.fingers == data.fingers
@@ -74,7 +91,8 @@ def test_json_metadata_and_frames(data: SessionData) -> None:
     assert "flexion positive" in doc["sign_convention"]
     assert datetime.fromisoformat(doc["session"]["started_at"]) == data.started_at
     header = to_csv(data, raw=True).splitlines()[0].split(",")
-    assert doc["columns"] == header
+    assert doc["columns"] == [c for c in header if c not in ("utc", "status", "residual_uT")]
+    header = doc["columns"]
     frames = np.array(doc["frames"], dtype=float)  # None -> nan
     assert frames.shape == (data.n_frames, len(header))
     assert np.allclose(frames[:, 0], data.poses.t)
@@ -89,7 +107,12 @@ def test_json_metadata_and_frames(data: SessionData) -> None:
 def test_json_without_raw_has_only_pose_columns(data: SessionData) -> None:
     doc = to_json(replace(data, which="live"))
     assert doc["poses"] == "live"
-    assert len(doc["columns"]) == 17 and "raw" not in doc["units"]
+    assert len(doc["columns"]) == 33 and "raw" not in doc["units"]  # t, angles, their sd
+    assert doc["columns"][17] == "index_mcp_sd" and doc["units"]["sd"] == "deg"
+    assert doc["gaps"] == [{"t_start": 2.0, "t_end": 2.22, "kind": "failed", "frames": 11,
+                            "first_row": 100, "last_row": 110},
+                           {"t_start": 8.0, "t_end": 8.02, "kind": "failed", "frames": 1,
+                            "first_row": 400, "last_row": 400}]
 
 
 @pytest.mark.parametrize(("change", "field"), [
