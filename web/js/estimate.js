@@ -6,6 +6,7 @@ import { api } from "./api.js";
 import { fmt, h, onLeave, sleep } from "./dom.js";
 
 const PENDING = ["queued", "running"];
+const NAME = (e) => (e.kind === "final" ? "final estimate" : "re-estimate");
 const POLL_MS = 1000;
 
 /** What the frame counts say: the session's frames, the live poses, skipped and lost frames. */
@@ -31,7 +32,7 @@ function pending(session) {
 export async function estimateCard(sessionId, rep, onDone) {
   const session = (await api(`/api/sessions/${sessionId}`)).data;
   const shown = session.estimates.find((e) => e.id === rep.estimate_id);
-  const which = shown && shown.kind !== "live" ? `the ${shown.kind === "final" ? "final" : "re-"}estimate (offline, every frame)` : "the live poses";
+  const which = shown && shown.kind !== "live" ? `the ${NAME(shown)} (offline, every frame)` : "the live poses";
   const card = h("section", { class: "card", id: "estimate-status" },
     h("p", {}, "This report shows ", h("strong", { "data-poses": rep.poses }, which), ". ", h("span", { class: "muted", id: "frames-note" }, framesNote(session))));
   const job = pending(session);
@@ -40,7 +41,7 @@ export async function estimateCard(sessionId, rep, onDone) {
   const label = h("span", { id: "final-progress-text" });
   const setLabel = (e) => { label.textContent = e.state === "queued" ? "queued" : `${fmt(100 * e.progress, 0)} %`; bar.value = e.progress; };
   setLabel(job);
-  card.append(h("p", {}, `The ${job.kind === "final" ? "final" : "re-"}estimate is being computed: `, bar, " ", label));
+  card.append(h("p", {}, `The ${NAME(job)} is being computed: `, bar, " ", label));
   let alive = true;
   onLeave(() => { alive = false; });
   (async () => {
