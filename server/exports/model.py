@@ -44,16 +44,18 @@ class SessionData:
     """One session's poses and readings.
 
     poses: t (F,) s, fingers (K,), angles (F, K, 4) degrees θ_MCP, θ_PIP, θ_DIP, φ_MCP, NaN
-    where not estimated; status (F,) 'converged' | 'bounded' | 'failed' | 'misfit' (solved, the
-    model does not fit: estimator.misfit); residual_ut (F,) µT;
-    which: 'final' (the offline re-estimate) or 'live' (the poses shown during the session);
+    where not estimated; status (F,) STATUS_NAMES ('converged', 'bounded', 'failed',
+    'misfit', 'disturbed'); residual_ut (F,) µT;
+    which: 'final' (an offline estimate) or 'live' (the poses shown during the session);
     raw: the recording the poses came from (same frames), or None; calibration: a free-form
-    description of the calibration used; sd (F, K, 4) degrees, each angle's standard
-    uncertainty, NaN where none (None: none at all; `angle_sd` is always the array); seq (F,)
-    each pose's frame index in the recording (None: 0…F−1; `frame_seq` is always the array); recorded: the frames the recording holds (default: up to the
-    last pose); marks: the session's event marks. Validated on construction (InputError
-    naming the field). `timeline` lays the poses on the frame grid with the session's gaps
-    (server.timeline).
+    description of the calibration used;
+    sd (F, K, 4) degrees, each angle's standard uncertainty, NaN where none (None: none at
+    all; `angle_sd` is always the array);
+    seq (F,) each pose's frame index in the recording (None: 0…F−1; `frame_seq` is always
+    the array); recorded: the frames the recording holds (None: up to the last pose);
+    marks: the session's event marks.
+    Validated on construction (InputError naming the field). `timeline` lays the poses on the
+    frame grid with the session's gaps (server.timeline).
     """
 
     session_id: str

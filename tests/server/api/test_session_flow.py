@@ -121,9 +121,10 @@ def test_final_estimate_covers_every_frame_and_exports_use_it(
         r = c.get(f"/api/sessions/{session['id']}/export", params={"format": "csv"})
         assert r.status_code == 200 and r.headers["x-maghand-poses"] == "final"
         rows = list(csv.reader(io.StringIO(r.text)))
-        assert rows[0][:5] == ["t", "index_mcp", "index_pip", "index_dip", "index_abd"]
+        assert rows[0][:8] == ["t", "utc", "status", "residual_uT", "index_mcp", "index_pip",
+                               "index_dip", "index_abd"]
         assert len(rows) == n + 1
-        mcp = np.array([float(x[1]) if x[1] else np.nan for x in rows[1:]])
+        mcp = np.array([float(x[4]) if x[4] else np.nan for x in rows[1:]])
         assert np.nanmax(mcp) > 40  # the session flexes the index to 65°
         r = c.get(f"/api/sessions/{session['id']}/export", params={"format": "csv", "raw": True})
         header = next(csv.reader(io.StringIO(r.text)))
