@@ -185,6 +185,9 @@ def test_clinic_day_in_the_browser(server: LiveServer, browser: Any) -> None:
     # the exports use the final (offline) poses once they exist: wait for them, so that every
     # format below is made from the same poses
     wait_until(lambda: c.get(f"/api/sessions/{session_id}").json()["poses"] == "final")
+    # the report page switches to them by itself (no reload): no export is clicked mid-switch
+    sync_api.expect(page.locator("#estimate-status [data-poses=final]")).to_be_visible(
+        timeout=60_000)
     downloads = {}
     for fmt in ("CSV", "JSON", "BVH", "C3D", "FHIR"):
         with page.expect_download() as info:
