@@ -14,6 +14,7 @@ from server.schemas import (
     EstimateRead,
     SessionCreate,
     SessionRead,
+    SessionUpdate,
     ShareCreate,
     ShareRead,
 )
@@ -49,6 +50,13 @@ def get_session(session_id: str, db: DbDep, settings: SettingsDep, manager: Mana
     caller, rec = recording_caller(db, settings, token, session_id)
     audit(db, caller.name, "read", f"session:{rec.id}")
     return sessions.session_read(db, rec, manager.running.get(rec.id))
+
+
+@router.patch("/{session_id}", response_model=SessionRead)
+def update_session(session_id: str, body: SessionUpdate, user: UserDep, db: DbDep,
+                   manager: ManagerDep) -> SessionRead:
+    """Sets the session's notes (a clinician's free text, shown in the report)."""
+    return sessions.set_notes(db, manager, user, session_id, body.notes)
 
 
 @router.post("/{session_id}/stop", response_model=SessionRead)

@@ -132,6 +132,14 @@ class SessionRead(BaseModel):
     estimates: list[EstimateRead]
     poses: Literal["final", "live", "none"]
     message: str
+    notes: str = ""
+
+
+class SessionUpdate(BaseModel):
+    """What a clinician may change of a session: its notes (shown in the report)."""
+
+    model_config = ConfigDict(extra="forbid")
+    notes: str = Field(max_length=20_000)
 
 
 class ShareCreate(BaseModel):

@@ -12,12 +12,12 @@ from server.audit import audit
 from server.errors import Conflict, NotFound
 from server.exports.model import SessionData
 from server.live.calibrated import load_inputs
-from server.reports import progress_report, session_report
+from server.reports import compare, progress_report, session_report
 from server.services.access import visible_patient
 from server.services.sessions import marks_of
 from server.states import EstimateKind, EstimateState
 from server.storage import models
-from server.storage.frames import load_poses, load_recording
+from server.storage.frames import StoredPoses, load_poses, load_recording
 
 NO_POSES = "the session has no poses yet"
 
@@ -40,8 +40,10 @@ def chosen_estimate(db: Session, rec: models.Recording, estimate_id: str | None)
 
 
 def session_data(db: Session, rec: models.Recording, estimate: models.Estimate,
-                 raw: bool) -> SessionData:
-    stored = load_poses(db, estimate)
+                 raw: bool, stored: StoredPoses | None = None) -> SessionData:
+    """The session's data for the exporters and the report (`stored`: its poses, when the
+    caller has loaded them already)."""
+    stored = stored if stored is not None else load_poses(db, estimate)
     if stored.poses.t.size == 0:
         raise Conflict(NO_POSES)
     patient = db.get(models.Patient, rec.patient_id)
@@ -64,12 +66,41 @@ def session_data(db: Session, rec: models.Recording, estimate: models.Estimate,
                                     "iron_id": estimate.iron_id, "fit_id": estimate.fit_id})
 
 
-def report(db: Session, rec: models.Recording, estimate_id: str | None) -> dict[str, Any]:
-    """The session's range-of-motion report, with the estimate it used and the marks."""
-    est = chosen_estimate(db, rec, estimate_id)
-    out = session_report(session_data(db, rec, est, False))
+def _session_report(db: Session, rec: models.Recording, est: models.Estimate,
+                    marks: bool) -> dict[str, Any]:
+    """session_report of a stored session with its poses' sd and frame numbers (and, when
+    `marks`, its marks, per-phase ROM and notes)."""
+    stored = load_poses(db, est)
+    data = session_data(db, rec, est, False, stored)
+    extra: dict[str, Any] = {}
+    if marks:
+        extra = {"marks": [m.model_dump(mode="json") for m in marks_of(db, rec.id)],
+                 "notes": rec.notes}
+    out = session_report(data, sd=stored.sd, seq=stored.seq, **extra)
     out["estimate_id"] = est.id
-    out["marks"] = [m.model_dump(mode="json") for m in marks_of(db, rec.id)]
+    return out
+
+
+def _previous(db: Session, rec: models.Recording) -> dict[str, Any] | None:
+    """The report of the patient's newest session before this one that has poses."""
+    earlier = db.scalars(select(models.Recording).where(
+        models.Recording.patient_id == rec.patient_id, models.Recording.kind == "session",
+        models.Recording.started_at < rec.started_at, models.Recording.id != rec.id)
+        .order_by(models.Recording.started_at.desc()))
+    for other in earlier:
+        try:
+            return _session_report(db, other, chosen_estimate(db, other, None), False)
+        except Conflict:
+            continue  # a session without poses has no report
+    return None
+
+
+def report(db: Session, rec: models.Recording, estimate_id: str | None) -> dict[str, Any]:
+    """The session's range-of-motion report with the estimate it used, its marks, per-phase
+    ranges, notes, and the change since the patient's previous session."""
+    est = chosen_estimate(db, rec, estimate_id)
+    out = _session_report(db, rec, est, True)
+    out["previous"] = compare(out, _previous(db, rec))
     return out
 
 
@@ -80,8 +111,7 @@ def progress(db: Session, user: models.User, patient_id: str) -> dict[str, Any]:
     for rec in db.scalars(select(models.Recording).where(
             models.Recording.patient_id == patient.id, models.Recording.kind == "session")):
         try:
-            est = chosen_estimate(db, rec, None)
-            reports.append(session_report(session_data(db, rec, est, False)))
+            reports.append(_session_report(db, rec, chosen_estimate(db, rec, None), False))
         except Conflict:
             continue  # a session without poses has no report
     if not reports:

@@ -42,7 +42,8 @@ def session_read(db: Any, rec: models.Recording, running: Any = None) -> Session
         sensor_ids=list(rec.sensor_ids),
         calibration={"profile_id": rec.profile_id, "iron_id": rec.iron_id, "fit_id": rec.fit_id},
         estimates=[EstimateRead.model_validate(e) for e in estimates],
-        poses="final" if final else ("live" if live_poses else "none"), message=rec.message)
+        poses="final" if final else ("live" if live_poses else "none"), message=rec.message,
+        notes=rec.notes or "")
 
 
 def read_session(db: Database, manager: Manager, rec_id: str) -> SessionRead:
@@ -61,6 +62,16 @@ def list_sessions(db: Session, manager: Manager, user: models.User,
         .order_by(models.Recording.started_at))
     audit(db, user.username, "read", f"patient:{patient.id}", "sessions")
     return [session_read(db, r, manager.running.get(r.id)) for r in recs]
+
+
+def set_notes(db: Session, manager: Manager, user: models.User, session_id: str,
+              notes: str) -> SessionRead:
+    """The session's notes replaced (running or stopped; viewers may not)."""
+    rec = changeable_recording(db, user, session_id)
+    rec.notes = notes
+    audit(db, user.username, "notes", f"session:{rec.id}", f"{len(notes)} characters")
+    db.flush()
+    return session_read(db, rec, manager.running.get(rec.id))
 
 
 def reestimate(db: Session, manager: Manager, user: models.User, session_id: str,

@@ -119,6 +119,8 @@ class Recording(Base):
     device_gaps: Mapped[int] = mapped_column(Integer, default=0)
     created_by: Mapped[str] = mapped_column(ForeignKey("users.id"))
     message: Mapped[str] = mapped_column(Text, default="")
+    #: the clinician's notes on a session (shown in its report)
+    notes: Mapped[str] = mapped_column(Text, default="", server_default="")
 
 
 class RawFrame(Base):
