@@ -10,8 +10,12 @@ from server.timeline import Interval, clock, describe, left_out, merged
 DT = 0.02
 
 
+def times(n: int) -> np.ndarray:
+    return np.arange(n, dtype=float) * DT
+
+
 def test_runs_of_unjudged_frames_and_gaps() -> None:
-    t = np.arange(100) * DT
+    t = times(100)
     status = ["converged"] * 100
     status[10:20] = ["disturbed"] * 10
     status[20:25] = ["misfit"] * 5
@@ -26,19 +30,19 @@ def test_runs_of_unjudged_frames_and_gaps() -> None:
 
 def test_missing_frames_by_seq_and_by_clock() -> None:
     seq = np.concatenate([np.arange(0, 50), np.arange(60, 100)])  # 10 frames never stored
-    t = seq * DT
+    t = seq.astype(float) * DT
     found = left_out(t, seq, ["converged"] * seq.size)
     assert [(iv.kind, iv.frames) for iv in found] == [("missing", 10)]
     assert found[0].start == pytest.approx(1.0) and found[0].seconds == pytest.approx(0.2)
     by_clock = left_out(t, None, ["converged"] * seq.size)  # the same gap from t alone
     assert [(iv.kind, iv.frames) for iv in by_clock] == [("missing", 10)]
     # a skipped seq with a steady clock (the live estimate skipped, t of the stored frames)
-    assert left_out(np.arange(5) * DT, np.array([0, 1, 3, 4, 5]), ["converged"] * 5)[0].frames == 1
+    assert left_out(times(5), np.array([0, 1, 3, 4, 5]), ["converged"] * 5)[0].frames == 1
 
 
 def test_a_run_does_not_span_a_gap() -> None:
     seq = np.concatenate([np.arange(0, 10), np.arange(20, 30)])
-    found = left_out(seq * DT, seq, ["disturbed"] * 20)
+    found = left_out(seq.astype(float) * DT, seq, ["disturbed"] * 20)
     assert [iv.kind for iv in found] == ["disturbed", "missing", "disturbed"]
     assert sum(iv.seconds for iv in found) == pytest.approx(30 * DT)
 
