@@ -179,7 +179,8 @@ def test_clinic_day_in_the_browser(server: LiveServer, browser: Any) -> None:
     report = c.get(f"/api/sessions/{session_id}/report").json()
     assert report["fingers"]["index"]["tam"]["grade"] in page.locator(".tam").inner_text()
     straight = page.locator('[data-rom="index.mcp"] .straight').inner_text()  # sign stated
-    assert re.fullmatch(r"(hyperextends|extension deficit) \d+(\.\d+)?°|reaches straight", straight)
+    assert re.search(r"(hyperextends \d+\.\d°|extension deficit \d+\.\d°|reaches straight: 0°) "
+                     r"\((±\d+\.\d°|uncertainty unknown)\)", straight), straight
     sync_api.expect(page.locator("#report-marks")).to_contain_text("pain at full flexion")
     shot(page, "report")
     # the exports use the final (offline) poses once they exist: wait for them, so that every
