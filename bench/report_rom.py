@@ -27,8 +27,9 @@ from numpy.lib.stride_tricks import sliding_window_view
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from bench.common import FOUR
 from bench.live import sample
-from bench.pipeline import FOUR, Scenario, make_takes
+from bench.pipeline import Scenario, make_takes
 from estimator.io.poses import Poses
 from estimator.pipeline import estimate_recording
 from estimator.rig import Rig

@@ -19,8 +19,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bench.common import FOUR
 from bench.live import sample
-from bench.pipeline import FOUR, Scenario, make_takes
+from bench.pipeline import Scenario, make_takes
 from estimator.io.poses import Poses
 from estimator.pipeline import estimate_recording
 from estimator.rig import Rig
