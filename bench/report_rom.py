@@ -12,6 +12,8 @@
    one).
 3. ../shared/data/gloves/clinic4x8-* (real hyperextension, MCP −30…−45°): per finger the MCP's
    least flexion, truth and report, and the report's statement.
+4. (--speed) the time session_report takes on a 9-minute session at 100 Hz with sd and three
+   marks (the size of the issue's session).
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -110,11 +113,31 @@ def clinic_gloves() -> None:
                     ("mcp",))
 
 
+def speed() -> None:
+    t = np.arange(0.0, 540.0, 0.01)
+    motion = make_motion("therapy", 100.0, 540.0)
+    angles = np.zeros((t.size, 4, 4))
+    angles[:, :, [0, 1, 3]] = np.degrees(motion.states[: t.size])
+    angles[:, :, 2] = 2.0 / 3.0 * angles[:, :, 1]
+    rig = make_takes(THERAPY, 0, 1.0).measured_rig
+    data = SessionData("speed", "pat", "bench", "right", datetime(2026, 12, 24, tzinfo=UTC), rig,
+                       Poses(t, FOUR, angles), ["converged"] * t.size, np.zeros(t.size), "final")
+    marks = [{"t": 60.0, "label": "a"}, {"t": 300.0, "label": "b"}, {"t": 500.0, "label": "c"}]
+    start = time.perf_counter()
+    session_report(data, sd=np.ones_like(angles), seq=np.arange(t.size), marks=marks)
+    print(f"\n4. session_report of {t.size} frames (9 min at 100 Hz), sd, 3 marks: "
+          f"{time.perf_counter() - start:.2f} s")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seed", type=int, default=5)
     parser.add_argument("--no-shared", action="store_true")
+    parser.add_argument("--speed", action="store_true", help="only the report's speed")
     args = parser.parse_args()
+    if args.speed:
+        speed()
+        return
     truth_rules(args.seed)
     estimated_therapy(args.seed)
     if not args.no_shared:
