@@ -1,11 +1,14 @@
-"""A session's timeline: where its poses are missing, defined once for every export and report.
+"""A session's timeline, defined once for the exports and the report: its gaps (stretches
+without poses), the frame grid the exports lay the poses on, and the stretches the range of
+motion leaves out.
 
 A recording's frames come at a fixed device rate; the poses of an estimate are stored at the
 frames' times (`t`, s since the first frame) with the frame's index in the recording (`seq`).
 A **gap** is a stretch of the session without an estimated pose, of one of three kinds:
 
 - `lost`: the recording has no frames there (the link dropped, the device lost frames): seen
-  as a jump in `t` between consecutive poses of more than half a frame interval beyond one;
+  as a jump in `t` between consecutive poses of more than one and a half frame intervals
+  (rounded to whole frames);
 - `skipped`: the recording has the frames, the estimate has no pose for them (the live
   estimate fell behind and skipped the oldest frames, or stopped before the last ones): seen
   as missing `seq` values (before the first pose, between poses, after the last one);
@@ -21,17 +24,23 @@ t_end the next pose's time (for a stretch at the end: the last missing frame's t
 frame interval), so `t_end - t_start` is the missing time and `frames` the number of frames
 missing. The exports lay the poses on a grid at the frame rate (`slots`), with one empty slot
 per missing frame, so a file of `n_slots` frames lasts as long as the session.
+
+The report (`left_out`) leaves out the gaps (`missing`: lost and skipped frames) and the runs
+of frames not judged (status failed, misfit or disturbed: estimator.solver.result.UNJUDGED),
+counts them in seconds and lists them with their times ("12.4 s left out: magnetic
+disturbance at 03:12–03:24").
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from estimator.solver.result import STATUS_NAMES
+from estimator.solver.result import STATUS_NAMES, UNJUDGED
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -39,6 +48,18 @@ GAP_KINDS = ("lost", "skipped", "failed")
 #: A timeline row's status: a pose's (STATUS_NAMES, codes 0–4), or a missing frame's kind
 #: (lost 5, skipped 6); the exports that hold numbers only (C3D) use the index as a code.
 ROW_STATUSES = (*STATUS_NAMES, "lost", "skipped")
+#: the status names range of motion leaves out
+UNJUDGED_NAMES = frozenset(STATUS_NAMES[s] for s in UNJUDGED)
+#: stretches of one kind closer than this (s) are listed as one
+MERGE_S = 1.0
+#: what each kind of stretch means, in a clinician's words
+KIND_TEXT = {"disturbed": "magnetic disturbance", "misfit": "the calibration did not fit",
+             "failed": "no estimate", "missing": "no frames (link lost or frames skipped)"}
+
+def frame_step(t: ArrayLike) -> float:
+    """The median frame interval (s) of (F,) increasing times; 0 with fewer than two frames."""
+    times = np.asarray(t, dtype=float)
+    return float(np.median(np.diff(times))) if times.shape[0] >= 2 else 0.0
 
 
 class Gap(NamedTuple):
@@ -74,12 +95,6 @@ class Timeline(NamedTuple):
         return out
 
 
-def frame_interval(t: ArrayLike) -> float:
-    """The median interval (s) of increasing times (F,), F ≥ 2; 0 for fewer frames."""
-    times = np.asarray(t, dtype=float)
-    return float(np.median(np.diff(times))) if times.shape[0] >= 2 else 0.0
-
-
 def runs(mask: ArrayLike) -> list[tuple[int, int]]:
     """The runs of True in a (F,) mask as (first, last + 1) index pairs."""
     m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
@@ -93,7 +108,7 @@ def status_runs(t: ArrayLike, status: Sequence[str], names: Sequence[str], kind:
     "misfit")`), as intervals of the given kind: [the first frame's time, the next frame's
     time) (the last frame's time + dt at the end)."""
     times = np.asarray(t, dtype=float)
-    dt = frame_interval(times) if dt is None else dt
+    dt = frame_step(times) if dt is None else dt
     flagged = np.isin(np.asarray(list(status), dtype=object), list(names))
     out = []
     for a, b in runs(flagged):
@@ -114,7 +129,7 @@ def timeline(t: ArrayLike, seq: ArrayLike, status: Sequence[str], *, dt: float |
         raise ValueError(f"t, seq and status must have one entry per pose ({n})")
     if n == 0:
         return Timeline(np.zeros(0, np.int64), np.zeros(0), dt or 0.0, [], [])
-    dt = frame_interval(times) if dt is None else dt
+    dt = frame_step(times) if dt is None else dt
     if dt <= 0:  # one pose: a grid of its own
         dt = 0.0
     by_time = (np.rint(np.diff(times) / dt).astype(np.int64) if dt > 0
@@ -156,5 +171,90 @@ def gaps(t: ArrayLike, seq: ArrayLike, status: Sequence[str], *, dt: float | Non
     return timeline(t, seq, status, dt=dt, recorded=recorded).gaps
 
 
-__all__ = ["GAP_KINDS", "ROW_STATUSES", "Gap", "Timeline", "frame_interval", "gaps", "runs",
+@dataclass(frozen=True)
+class Interval:
+    """One left-out stretch: kind (a KIND_TEXT key), start and end (s on the session's clock,
+    end exclusive: the time the next judged frame would start), frames (how many frames it
+    lacks or left out), seconds (how long is left out in it: end − start, less once nearby
+    stretches are merged)."""
+
+    kind: str
+    start: float
+    end: float
+    frames: int
+    seconds: float
+
+
+def left_out(t: FloatArray, seq: NDArray[np.int64] | None, status: Sequence[str]
+             ) -> list[Interval]:
+    """The stretches of a session range of motion leaves out, in time order.
+
+    t (F,) s, increasing; seq (F,) the frames' numbers in the session (consecutive when none is
+    missing), or None to find gaps in t alone; status (F,) STATUS_NAMES. A run of consecutive
+    frames with the same unjudged status is one interval from its first frame's time to one
+    frame interval after its last; missing frames between two stored frames i, i+1 are an
+    interval from t[i] + dt to t[i+1] (dt the median frame interval), counting the frames that
+    seq says are missing, else those the clock says (the `lost` and `skipped` gaps of
+    `timeline`, which the exports use too).
+    """
+    t = np.asarray(t, dtype=float)
+    n = t.shape[0]
+    if n == 0:
+        return []
+    dt = frame_step(t)
+    numbers = np.arange(n) if seq is None else np.asarray(seq, np.int64) - int(seq[0])
+    line = timeline(t, numbers, status, dt=dt)  # gaps between the frames given, none before
+    gap = np.diff(line.slots) > 1  # (F − 1,) frames missing between stored frames j, j + 1
+    out: list[Interval] = []
+    names = [str(s) for s in status]
+    i = 0
+    while i < n:  # runs of one unjudged status, not across a gap
+        kind = names[i]
+        if kind not in UNJUDGED_NAMES:
+            i += 1
+            continue
+        j = i
+        while j + 1 < n and names[j + 1] == kind and not gap[j]:
+            j += 1
+        out.append(Interval(kind, float(t[i]), float(t[j] + dt), j - i + 1, (j - i + 1) * dt))
+        i = j + 1
+    for g in line.gaps:  # lost and skipped frames: the timeline's gaps (module docstring)
+        if g.kind != "failed":
+            out.append(Interval("missing", g.t_start, g.t_end, g.frames, g.t_end - g.t_start))
+    return sorted(out, key=lambda iv: (iv.start, iv.kind))
+
+
+def merged(intervals: Sequence[Interval], within_s: float = MERGE_S) -> list[Interval]:
+    """Stretches of one kind less than `within_s` apart joined into one (for a readable list:
+    a disturbance that flickers is one stretch); frames and seconds add up."""
+    out: list[Interval] = []
+    for iv in sorted(intervals, key=lambda iv: (iv.kind, iv.start)):
+        last = out[-1] if out else None
+        if last is not None and last.kind == iv.kind and iv.start - last.end < within_s:
+            out[-1] = Interval(iv.kind, last.start, max(last.end, iv.end),
+                               last.frames + iv.frames, last.seconds + iv.seconds)
+        else:
+            out.append(iv)
+    return sorted(out, key=lambda iv: (iv.start, iv.kind))
+
+
+def clock(seconds: float) -> str:
+    """mm:ss of a time from the session's start (whole seconds, rounded down)."""
+    whole = max(0, int(np.floor(seconds)))
+    return f"{whole // 60:02d}:{whole % 60:02d}"
+
+
+def describe(intervals: Sequence[Interval]) -> str:
+    """'12.4 s left out: magnetic disturbance at 03:12–03:24, no frames … at 05:01–05:04', or
+    'nothing left out'."""
+    if not intervals:
+        return "nothing left out"
+    total = sum(iv.seconds for iv in intervals)
+    parts = [f"{KIND_TEXT.get(iv.kind, iv.kind)} at {clock(iv.start)}–{clock(iv.end)}"
+             for iv in intervals]
+    return f"{total:.1f} s left out: " + ", ".join(parts)
+
+
+__all__ = ["GAP_KINDS", "KIND_TEXT", "ROW_STATUSES", "UNJUDGED_NAMES", "Gap", "Interval",
+           "Timeline", "clock", "describe", "frame_step", "gaps", "left_out", "merged", "runs",
            "status_runs", "timeline"]

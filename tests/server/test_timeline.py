@@ -1,87 +1,62 @@
-"""server.timeline: the gaps of a session's poses (lost, skipped, failed) and the frame grid the
-exports lay them on, against timelines built by hand."""
+"""The stretches a report leaves out: unjudged runs and missing frames, on hand-made clocks."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from server.timeline import Gap, gaps, status_runs, timeline
+from server.timeline import Interval, clock, describe, left_out, merged
 
-DT = 0.01
-
-
-def frames(n: int) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    return np.arange(n) * DT, np.arange(n), ["converged"] * n
+DT = 0.02
 
 
-def test_no_gap_in_an_unbroken_recording() -> None:
-    t, seq, status = frames(50)
-    line = timeline(t, seq, status)
-    assert line.gaps == [] and line.n_slots == 50 and line.dt == pytest.approx(DT)
-    assert np.array_equal(line.slots, np.arange(50))
+def times(n: int) -> np.ndarray:
+    return np.arange(n, dtype=float) * DT
 
 
-def test_a_link_drop_is_a_lost_gap_of_the_missing_frames() -> None:
-    t, seq, status = frames(100)
-    t[60:] += 0.3  # 30 frames never arrived; the recording's seq does not see them
-    line = timeline(t, seq, status)
-    (gap,) = line.gaps
-    assert gap.kind == "lost" and gap.frames == 30
-    assert gap.t_start == pytest.approx(0.60) and gap.t_end == pytest.approx(0.90)
-    assert line.n_slots == 130  # lasts as long as the session: (130 - 1) × dt = t[-1]
-    assert line.times[-1] == pytest.approx(t[-1])
-    assert line.row_status[60:90] == ["lost"] * 30 and line.row_status[90] == "converged"
-    assert line.slots[60] == 90
+def test_runs_of_unjudged_frames_and_gaps() -> None:
+    t = times(100)
+    status = ["converged"] * 100
+    status[10:20] = ["disturbed"] * 10
+    status[20:25] = ["misfit"] * 5
+    status[50] = "failed"
+    status[60] = "bounded"  # judged: an angle on its bound is still a measurement
+    found = left_out(t, np.arange(100), status)
+    assert [(iv.kind, iv.frames) for iv in found] == [("disturbed", 10), ("misfit", 5),
+                                                      ("failed", 1)]
+    assert found[0].start == pytest.approx(0.2) and found[0].end == pytest.approx(0.4)
+    assert found[0].seconds == pytest.approx(0.2)
 
 
-def test_frames_the_live_estimate_skipped_are_a_skipped_gap() -> None:
-    t, seq, status = frames(100)
-    keep = np.r_[0:40, 45:100]  # the live estimate fell behind and skipped five frames
-    (gap,) = gaps(t[keep], seq[keep], [status[i] for i in keep])
-    assert gap == Gap(pytest.approx(0.40), pytest.approx(0.45), "skipped", 5)  # type: ignore[arg-type]
+def test_missing_frames_by_seq_and_by_clock() -> None:
+    seq = np.concatenate([np.arange(0, 50), np.arange(60, 100)])  # 10 frames never stored
+    t = seq.astype(float) * DT
+    found = left_out(t, seq, ["converged"] * seq.size)
+    assert [(iv.kind, iv.frames) for iv in found] == [("missing", 10)]
+    assert found[0].start == pytest.approx(1.0) and found[0].seconds == pytest.approx(0.2)
+    by_clock = left_out(t, None, ["converged"] * seq.size)  # the same gap from t alone
+    assert [(iv.kind, iv.frames) for iv in by_clock] == [("missing", 10)]
+    # a skipped seq with a steady clock (the live estimate skipped, t of the stored frames)
+    assert left_out(times(5), np.array([0, 1, 3, 4, 5]), ["converged"] * 5)[0].frames == 1
 
 
-def test_frames_left_after_the_last_pose_and_before_the_first() -> None:
-    t, seq, status = frames(100)
-    line = timeline(t[3:90], seq[3:90], status[3:90], recorded=100)
-    first, last = line.gaps
-    assert (first.kind, first.frames, last.kind, last.frames) == ("skipped", 3, "skipped", 10)
-    assert first.t_start == pytest.approx(0.0) and last.t_end == pytest.approx(1.0)
-    assert line.n_slots == 100
+def test_a_run_does_not_span_a_gap() -> None:
+    seq = np.concatenate([np.arange(0, 10), np.arange(20, 30)])
+    found = left_out(seq.astype(float) * DT, seq, ["disturbed"] * 20)
+    assert [iv.kind for iv in found] == ["disturbed", "missing", "disturbed"]
+    assert sum(iv.seconds for iv in found) == pytest.approx(30 * DT)
 
 
-def test_failed_runs_are_gaps_and_disturbed_runs_are_not() -> None:
-    t, seq, status = frames(100)
-    status[10:15] = ["failed"] * 5
-    status[99] = "failed"
-    status[50:70] = ["disturbed"] * 20
-    line = timeline(t, seq, status)
-    assert [(g.kind, g.frames) for g in line.gaps] == [("failed", 5), ("failed", 1)]
-    assert line.gaps[0].t_end == pytest.approx(0.15)
-    assert line.gaps[1].t_end == pytest.approx(1.0)  # the last frame + one interval
-    (flagged,) = status_runs(line.times, line.row_status, ("disturbed", "misfit"), "disturbed")
-    assert flagged.frames == 20 and flagged.t_end - flagged.t_start == pytest.approx(0.2)
+def test_listing_merges_a_flickering_disturbance() -> None:
+    ivs = [Interval("disturbed", 10.0, 10.5, 25, 0.5), Interval("disturbed", 10.9, 11.3, 20, 0.4),
+           Interval("missing", 11.0, 12.0, 50, 1.0), Interval("disturbed", 13.0, 13.2, 10, 0.2)]
+    out = merged(ivs)
+    assert [(iv.kind, iv.start, iv.end, iv.frames) for iv in out] == [
+        ("disturbed", 10.0, 11.3, 45), ("missing", 11.0, 12.0, 50), ("disturbed", 13.0, 13.2, 10)]
+    assert out[0].seconds == pytest.approx(0.9)
+    assert describe(out[:1]) == "0.9 s left out: magnetic disturbance at 00:10–00:11"
+    assert describe([]) == "nothing left out"
 
 
-def test_a_stretch_with_more_frames_missing_than_skipped_is_lost() -> None:
-    t, seq, status = frames(100)
-    keep = np.r_[0:40, 45:100]
-    t[45:] += 0.2  # five frames skipped, and twenty more never arrived
-    (gap,) = gaps(t[keep], seq[keep], [status[i] for i in keep])
-    assert gap.kind == "lost" and gap.frames == 25
-
-
-def test_spread_fills_the_gap_rows() -> None:
-    t, seq, status = frames(10)
-    t[5:] += 0.02
-    line = timeline(t, seq, status)
-    out = line.spread(np.arange(10.0))
-    assert np.array_equal(out[:5], np.arange(5.0)) and np.all(np.isnan(out[5:7]))
-    assert np.array_equal(out[7:], np.arange(5.0, 10.0))
-
-
-def test_mismatched_inputs_are_refused() -> None:
-    with pytest.raises(ValueError, match="one entry per pose"):
-        timeline(np.zeros(3), np.arange(2), ["converged"] * 3)
-    assert timeline(np.zeros(0), np.zeros(0), []).gaps == []
+def test_clock() -> None:
+    assert clock(192.4) == "03:12" and clock(0.0) == "00:00" and clock(3725.0) == "62:05"
