@@ -62,6 +62,16 @@ def frame_step(t: ArrayLike) -> float:
     return float(np.median(np.diff(times))) if times.shape[0] >= 2 else 0.0
 
 
+def frame_interval(t: ArrayLike, seq: ArrayLike) -> float:
+    """The recording's frame interval (s) from poses at times t (F,) of frames seq (F,): the
+    median of Δt / Δseq, so that poses of every other frame (a live estimate skipping) still
+    give the frames' interval; 0 with fewer than two poses."""
+    times, seqs = np.asarray(t, dtype=float), np.asarray(seq, dtype=float)
+    if times.shape[0] < 2:
+        return 0.0
+    return float(np.median(np.diff(times) / np.maximum(np.diff(seqs), 1.0)))
+
+
 class Gap(NamedTuple):
     """A stretch without poses: [t_start, t_end) in s on the session's clock, its kind
     (GAP_KINDS) and the number of frames missing."""
@@ -120,7 +130,7 @@ def status_runs(t: ArrayLike, status: Sequence[str], names: Sequence[str], kind:
 def timeline(t: ArrayLike, seq: ArrayLike, status: Sequence[str], *, dt: float | None = None,
              recorded: int | None = None) -> Timeline:
     """The grid and gaps of poses at times t (F,) s, recording indices seq (F,) and statuses
-    (F,) STATUS_NAMES; dt the frame interval (default the median of t's steps); recorded the
+    (F,) STATUS_NAMES; dt the frame interval (default `frame_interval(t, seq)`); recorded the
     number of frames the recording holds (default: no frames after the last pose)."""
     times = np.asarray(t, dtype=float)
     seqs = np.asarray(seq, dtype=np.int64)
@@ -129,7 +139,7 @@ def timeline(t: ArrayLike, seq: ArrayLike, status: Sequence[str], *, dt: float |
         raise ValueError(f"t, seq and status must have one entry per pose ({n})")
     if n == 0:
         return Timeline(np.zeros(0, np.int64), np.zeros(0), dt or 0.0, [], [])
-    dt = frame_step(times) if dt is None else dt
+    dt = frame_interval(times, seqs) if dt is None else dt
     if dt <= 0:  # one pose: a grid of its own
         dt = 0.0
     by_time = (np.rint(np.diff(times) / dt).astype(np.int64) if dt > 0
@@ -201,9 +211,9 @@ def left_out(t: FloatArray, seq: NDArray[np.int64] | None, status: Sequence[str]
     n = t.shape[0]
     if n == 0:
         return []
-    dt = frame_step(t)
     numbers = np.arange(n) if seq is None else np.asarray(seq, np.int64) - int(seq[0])
-    line = timeline(t, numbers, status, dt=dt)  # gaps between the frames given, none before
+    line = timeline(t, numbers, status)  # gaps between the frames given, none before
+    dt = line.dt
     gap = np.diff(line.slots) > 1  # (F − 1,) frames missing between stored frames j, j + 1
     out: list[Interval] = []
     names = [str(s) for s in status]
@@ -256,5 +266,5 @@ def describe(intervals: Sequence[Interval]) -> str:
 
 
 __all__ = ["GAP_KINDS", "KIND_TEXT", "ROW_STATUSES", "UNJUDGED_NAMES", "Gap", "Interval",
-           "Timeline", "clock", "describe", "frame_step", "gaps", "left_out", "merged", "runs",
-           "status_runs", "timeline"]
+           "Timeline", "clock", "describe", "frame_interval", "frame_step", "gaps", "left_out",
+           "merged", "runs", "status_runs", "timeline"]

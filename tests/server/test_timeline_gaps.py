@@ -51,6 +51,13 @@ def test_frames_left_after_the_last_pose_and_before_the_first() -> None:
     assert line.n_slots == 100
 
 
+def test_a_live_estimate_of_every_other_frame_keeps_the_frame_rate() -> None:
+    t, seq, status = frames(100)
+    line = timeline(t[::2], seq[::2], status[::2])  # the live estimate posed every other frame
+    assert line.dt == pytest.approx(DT) and line.n_slots == 99
+    assert len(line.gaps) == 49 and {(g.kind, g.frames) for g in line.gaps} == {("skipped", 1)}
+
+
 def test_failed_runs_are_gaps_and_disturbed_runs_are_not() -> None:
     t, seq, status = frames(100)
     status[10:15] = ["failed"] * 5
