@@ -64,13 +64,14 @@ def canvas_pixels(page: Any, selector: str) -> str:
 
 
 def open_3d_view(page: Any) -> Any:
-    """Waits until the embedded viser client is connected and has its scene; closes the
-    software-rendering notice headless Chromium gets. Returns the iframe's locator."""
+    """Waits until the embedded viser client is connected and has its scene; hides the
+    software-rendering notice headless Chromium gets (it would cover the hand). Returns the
+    iframe's locator."""
     frame = page.frame_locator("iframe.viewer")
     sync_api.expect(frame.get_by_text("Connected")).to_be_visible(timeout=60_000)
     notice = frame.locator(".mantine-Notification-root", has_text="Software WebGL")
-    if notice.count():
-        notice.locator("button").click()
+    for i in range(notice.count()):  # hidden, not clicked: its close control varies by version
+        notice.nth(i).evaluate("n => { n.style.display = 'none'; }")
     return page.locator("iframe.viewer")
 
 
