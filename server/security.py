@@ -29,20 +29,30 @@ def verify_password(password_hash: str, password: str) -> bool:
         return False
 
 
-def access_token(user_id: str, key: str, minutes: int) -> str:
-    payload = {"sub": user_id, "typ": "access",
+def credential_stamp(password_hash: str) -> str:
+    """A short digest of the user's password hash, carried in each access token: a new
+    password makes a new hash, so every token made before it stops matching (on every server
+    process, with nothing stored per token)."""
+    return hashlib.sha256(password_hash.encode()).hexdigest()[:16]
+
+
+def access_token(user_id: str, key: str, minutes: int, stamp: str) -> str:
+    """A signed token for the user; `stamp`: credential_stamp of the password hash now."""
+    payload = {"sub": user_id, "typ": "access", "pwd": stamp,
                "exp": datetime.now(UTC) + timedelta(minutes=minutes)}
     return jwt.encode(payload, key, algorithm="HS256")
 
 
-def user_of_token(token: str, key: str) -> str | None:
-    """The user id of a valid, unexpired access token, else None."""
+def user_of_token(token: str, key: str) -> tuple[str, str] | None:
+    """The user id and credential stamp of a valid, unexpired access token, else None."""
     try:
         payload: dict[str, Any] = jwt.decode(token, key, algorithms=["HS256"])
     except jwt.PyJWTError:
         return None
-    sub = payload.get("sub")
-    return sub if payload.get("typ") == "access" and isinstance(sub, str) else None
+    sub, stamp = payload.get("sub"), payload.get("pwd")
+    if payload.get("typ") != "access" or not isinstance(sub, str) or not isinstance(stamp, str):
+        return None
+    return sub, stamp
 
 
 SHARE_PREFIX = "shr_"

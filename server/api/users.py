@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, status
+from fastapi import APIRouter, Request, status
 
-from server.api.deps import AdminDep, DbDep, UserDep
+from server.api.deps import AdminDep, DatabaseDep, DbDep, LimiterDep, SettingsDep, UserDep
 from server.audit import audit
-from server.schemas import Me, UserCreate, UserRead
+from server.schemas import Me, PasswordChange, Token, UserCreate, UserRead
 from server.services import users
 from server.storage import models
 
@@ -16,6 +16,19 @@ router = APIRouter(prefix="/api/users", tags=["users"])
 @router.get("/me", response_model=Me)
 def me(user: UserDep) -> Me:
     return Me(username=user.username, role=user.role)  # type: ignore[arg-type]
+
+
+@router.post("/me/password", response_model=Token)
+def change_password(body: PasswordChange, user: UserDep, request: Request, db: DbDep,
+                    database: DatabaseDep, settings: SettingsDep, limiter: LimiterDep) -> Token:
+    """Change one's own password. Every token of the user made before ends at once, this
+    request's too: the answer carries the caller's new token. 403 when `current_password`
+    is wrong (counted like a failed login: 429 after too many), 422 for a new password
+    shorter than 8 characters or equal to the current one."""
+    client = request.client.host if request.client else "?"
+    return Token(access_token=users.change_password(db, database, settings, limiter, user,
+                                                    body.current_password, body.new_password,
+                                                    client))
 
 
 @router.post("", response_model=UserRead, status_code=status.HTTP_201_CREATED)

@@ -23,6 +23,13 @@ class UserCreate(BaseModel):
     role: Role
 
 
+class PasswordChange(BaseModel):
+    """POST /api/users/me/password: the caller's current password and the new one."""
+
+    current_password: str = Field(min_length=1, max_length=200)
+    new_password: str = Field(min_length=8, max_length=200)
+
+
 class UserRead(BaseModel):
     model_config = ConfigDict(from_attributes=True)
     id: str

@@ -12,7 +12,7 @@ from sqlalchemy.orm import Session
 
 from server.audit import audit
 from server.errors import Forbidden, NotFound, Unauthorized
-from server.security import SHARE_PREFIX, token_digest, user_of_token
+from server.security import SHARE_PREFIX, credential_stamp, token_digest, user_of_token
 from server.settings import Settings
 from server.states import Role
 from server.storage import models
@@ -24,9 +24,10 @@ SHARE_GONE = "the share link has expired or was revoked"
 def user_from_token(db: Session, settings: Settings, token: str | None) -> models.User:
     if not token:
         raise Unauthorized("not authenticated")
-    user_id = user_of_token(token, settings.signing_key)
-    user = db.get(models.User, user_id) if user_id else None
-    if user is None:
+    claims = user_of_token(token, settings.signing_key)
+    user = db.get(models.User, claims[0]) if claims else None
+    # a token made before the user's latest password change carries the old stamp: it ended
+    if user is None or claims is None or claims[1] != credential_stamp(user.password_hash):
         raise Unauthorized("invalid or expired token")
     return user
 
