@@ -105,6 +105,8 @@ def live_progress(kind: str, rec: Recording, rig: Rig | None,
         out["checks"] = {"rest_spread_uT": round(spread, 2),
                          "rest_still": bool(spread <= MAX_REST_SPREAD_UT),
                          "peak_change_uT": round(float(np.nanmax(change)), 1)}
+        if kind == "glide":  # the wizard's trace: how far the readings moved, ~10 a second
+            out["motion"] = motion_trace(rec.t - rec.t[0], change)
         if kind == "gesture":
             out["checks"]["bent"] = bool(np.nanmax(change) >= 5.0)
             if rig is not None:  # the wearer's feedback: how far the knuckles bend now
@@ -114,6 +116,20 @@ def live_progress(kind: str, rec: Recording, rig: Rig | None,
                                               for v in trace.mcp_deg],
                                   "target_deg": 90.0}
     return out
+
+
+#: points per second of the glide wizard's live trace
+TRACE_HZ = 10.0
+
+
+def motion_trace(t: FloatArray, change: FloatArray) -> dict[str, list[float | None]]:
+    """The mean change of the readings from rest (µT) over time (s), thinned to TRACE_HZ: a
+    held pose is flat, a move a ramp (a frame with no usable reading: None)."""
+    frame_s = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    step = max(1, round(1.0 / (TRACE_HZ * frame_s)))
+    return {"t": np.round(t[::step], 2).tolist(),
+            "change_uT": [None if not np.isfinite(v) else round(float(v), 1)
+                          for v in change[::step]]}
 
 
 def _calibrated(rec: Recording, rig: Rig | None, iron: IronCalibration | None) -> FloatArray:

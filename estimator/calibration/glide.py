@@ -84,14 +84,19 @@ def segment_glide(t: FloatArray, y: FloatArray, usable: NDArray[np.bool_], noise
         means = np.array([np.nanmean(ok[a:b], axis=0) for a, b in runs])  # (H, N, 3)
     far = np.nanmax(np.linalg.norm(np.nan_to_num(means - means[0]), axis=-1), axis=1)  # µT
     far[np.all(np.isnan(means), axis=(1, 2))] = np.inf  # every reading clipped: bent
-    cycles = (len(runs) - 1) // (2 * len(ORDER))
-    alternates = all(far[i] < min(far[i - 1], far[i + 1]) for i in range(2, len(runs) - 1, 2))
-    if cycles < 1 or len(runs) != 2 * len(ORDER) * cycles + 1 or not alternates:
-        raise InputError(source, f"found {len(runs)} held poses that do not alternate straight "
-                         "and bent as the tendon glide does (straight, hook fist, straight, full "
-                         "fist, straight, tabletop, straight; once or twice)")
-    return [Hold(a, b, "straight" if i % 2 == 0 else ORDER[(i // 2) % len(ORDER)])
-            for i, (a, b) in enumerate(runs)]
+    # The exercise is its first 2·len(ORDER)·cycles + 1 holds; whatever the hand holds after
+    # its last straight (the wearer relaxing before Finish is pressed, or starting over, as
+    # the simulated glove does once its take has played) is no part of it. Two cycles if
+    # they are there and alternate, else one.
+    for cycles in (2, 1):
+        n = 2 * len(ORDER) * cycles + 1
+        if len(runs) >= n and all(far[i] < min(far[i - 1], far[i + 1])
+                                  for i in range(2, n - 1, 2)):
+            return [Hold(a, b, "straight" if i % 2 == 0 else ORDER[(i // 2) % len(ORDER)])
+                    for i, (a, b) in enumerate(runs[:n])]
+    raise InputError(source, f"found {len(runs)} held poses that do not alternate straight "
+                     "and bent as the tendon glide does (straight, hook fist, straight, full "
+                     "fist, straight, tabletop, straight; once or twice)")
 
 
 @dataclass(frozen=True)

@@ -30,13 +30,13 @@ async def revoke(share_id: str, database: DatabaseDep, user: UserDep,
 VIEW_PAGE = """<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>MagHand — shared session</title>
 <meta name="viewport" content="width=device-width, initial-scale=1">
-<link rel="icon" href="data:,"><link rel="stylesheet" href="/css/style.css"></head>
+<link rel="icon" href="/favicon.svg" type="image/svg+xml"><link rel="stylesheet" href="/css/style.css"></head>
 <body><header class="top"><strong class="brand">MagHand</strong></header>
 <main id="share" data-token="{token}" data-session="{session}">
 <h1>Shared session (read-only) <span id="state">connecting…</span></h1>
 <div class="row"><section class="card"><h2>Joint angles (°)</h2><div id="plots" class="row"></div></section>
-<section class="card"><h2>3D hand</h2><iframe class="viewer" title="3D hand"
- src="/viewer/{session}/?token={token}"></iframe></section></div>
+<section class="card"><h2>3D hand</h2><div class="viewer-slot"><iframe class="viewer"
+ title="3D hand" allow="fullscreen" src="/viewer/{session}/?token={token}"></iframe></div></section></div>
 <section class="card"><h2>Range of motion so far</h2><div id="rom"></div></section>
 <section class="card"><h2>Marked events</h2><ul id="marks"></ul></section>
 </main><script type="module" src="/js/share.js"></script></body></html>

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import asyncio
 import importlib
+import logging
 from dataclasses import dataclass
 from functools import cache
 
@@ -17,6 +18,12 @@ from server.errors import Unavailable
 
 #: how much longer than its own timeout a scan may take before the stack counts as hung (s)
 STACK_GRACE_S = 10.0
+log = logging.getLogger("maghand.devices")
+NO_SERVICE = ("No Bluetooth service is running on this server (BlueZ, reached over D-Bus), so "
+              "it cannot look for gloves: start Bluetooth on the server, or use the simulated "
+              "glove or a replay.")
+NO_ADAPTER = ("No Bluetooth adapter was found on this server: plug one in or switch Bluetooth "
+              "on, then scan again.")
 
 
 class BluetoothUnavailable(Unavailable):
@@ -57,6 +64,19 @@ def load_backends(spec: str) -> BleakBackends | None:
     return backends
 
 
+def unavailable_message(exc: BaseException) -> str:
+    """Why a scan could not run, in words a clinician can act on (the page shows it), not a
+    Python exception: no D-Bus socket or no BlueZ on it → no Bluetooth service; bleak's "no
+    adapter" → no adapter; anything else → bleak's own sentence."""
+    text = str(exc)
+    if isinstance(exc, (FileNotFoundError, ConnectionRefusedError)) \
+            or "ServiceUnknown" in text or "org.bluez" in text:
+        return NO_SERVICE
+    if "adapter" in text.lower():
+        return NO_ADAPTER
+    return f"Bluetooth is not available on this server: {text.strip() or 'no reason given'}."
+
+
 async def scan(timeout_s: float, backends: BleakBackends | None) -> list[Found]:
     """Listen for `timeout_s` s; every glove advertising either service, strongest signal first
     (unknown RSSI last). BluetoothUnavailable, with bleak's reason, when the stack is missing."""
@@ -70,9 +90,8 @@ async def scan(timeout_s: float, backends: BleakBackends | None) -> list[Found]:
                                    f"stack did not answer within {timeout_s + STACK_GRACE_S} s"
                                    ) from None
     except (BleakError, OSError) as exc:
-        raise BluetoothUnavailable(
-            "Bluetooth is not available on this server (no adapter, or no Bluetooth service "
-            f"such as BlueZ over D-Bus): {type(exc).__name__}: {exc}") from exc
+        log.warning("BLE scan failed: %r", exc)  # the technical reason, for the server's log
+        raise BluetoothUnavailable(unavailable_message(exc)) from exc
     found = []
     for device, adv in heard.values():
         uuids = {u.lower() for u in adv.service_uuids}

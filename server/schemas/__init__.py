@@ -9,6 +9,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from server.schemas.marks import MarkBrief
+
 Role = Literal["admin", "clinician", "viewer"]
 
 
@@ -139,6 +141,8 @@ class SessionRead(BaseModel):
     estimates: list[EstimateRead]
     poses: Literal["final", "live", "none"]
     message: str
+    #: the session's marks so far, in time order (a share page opened late shows them)
+    marks: list[MarkBrief] = []
 
 
 class ShareCreate(BaseModel):

@@ -31,6 +31,14 @@ class MarkCreate(BaseModel):
         return value
 
 
+class MarkBrief(BaseModel):
+    """A mark as GET /api/sessions/{id} lists it (to a share viewer too): when and what,
+    not who made it, as the stream's `{"event": "mark"}` message."""
+
+    t: float
+    label: str
+
+
 class MarkRead(BaseModel):
     id: str
     t: float

@@ -12,7 +12,7 @@ from server.audit import audit
 from server.errors import Conflict, Invalid, NotFound
 from server.live.manager import Manager
 from server.schemas import EstimateRead, SessionRead
-from server.schemas.marks import MarkRead, ShareListed
+from server.schemas.marks import MarkBrief, MarkRead, ShareListed
 from server.security import new_share_token, token_digest
 from server.services.access import changeable_recording, visible_patient
 from server.services.recordings import check_calibration
@@ -42,7 +42,10 @@ def session_read(db: Any, rec: models.Recording, running: Any = None) -> Session
         sensor_ids=list(rec.sensor_ids),
         calibration={"profile_id": rec.profile_id, "iron_id": rec.iron_id, "fit_id": rec.fit_id},
         estimates=[EstimateRead.model_validate(e) for e in estimates],
-        poses="final" if final else ("live" if live_poses else "none"), message=rec.message)
+        poses="final" if final else ("live" if live_poses else "none"), message=rec.message,
+        marks=[MarkBrief(t=m.t, label=m.label) for m in db.scalars(
+            select(models.Mark).where(models.Mark.recording_id == rec.id)
+            .order_by(models.Mark.t, models.Mark.created_at))])
 
 
 def read_session(db: Database, manager: Manager, rec_id: str) -> SessionRead:

@@ -40,8 +40,15 @@ MAGNET, SENSOR = (50, 60, 200), (40, 160, 60)
 BONE_RADII = (0.0085, 0.0075, 0.0068)
 #: rotates a viser cylinder's own axis (z) onto its frame's +x: R_y(90°)
 CYLINDER_ALONG_X = (float(np.cos(np.pi / 4)), 0.0, float(np.sin(np.pi / 4)), 0.0)
-#: the initial camera, from the hand's centre (m): behind, to the side and above
-CAMERA_OFFSET = np.array([-0.12, -0.22, 0.16])
+#: the initial camera, from the hand's centre (m): high above the back of the hand, a little
+#: behind the wrist: the four fingers lie side by side, pointing up the view (none hides
+#: another), and a flexed finger still shows in front of the knuckles (a lower camera behind
+#: the wrist loses it behind the back of the hand; one from the side loses the others)
+CAMERA_OFFSET = np.array([-0.1, -0.015, 0.22])
+#: the camera's vertical field of view: viser's 75° shows the hand small in a 380 px frame
+CAMERA_FOV = np.radians(50.0)
+#: the sensor labels: smaller than viser's default, so neighbours 18 mm apart do not overlap
+LABEL_SCALE = 0.6
 #: the centre of a typical hand in the hand frame (m): the palm's front, between the knuckles
 TYPICAL_CENTRE = (0.025, 0.0, -0.015)
 
@@ -58,12 +65,29 @@ def _free_port(avoid: int = 0) -> int:
             return port
 
 
+#: what the 3D view says while the glove is lost (viser's own badge says "Connected": that is
+#: the 3D view's link to the server, not the glove's)
+LOST_TITLE = "Device lost"
+LOST_BODY = "The glove's link dropped: the hand shows its last pose until the glove is back."
+
+
 @dataclass
 class HandScene:
-    """One client's hand: its joint frames by finger, in JOINT_NAMES order."""
+    """One client's hand: its joint frames by finger, in JOINT_NAMES order, and the notice
+    shown while the device is lost."""
 
     client: viser.ClientHandle
     joints: dict[str, list[viser.FrameHandle]] = field(default_factory=dict)
+    lost: viser.NotificationHandle | None = None
+
+    def device_lost(self, lost: bool) -> None:
+        """Show (or take away) the red "Device lost" notice in the view."""
+        if lost and self.lost is None:
+            self.lost = self.client.add_notification(LOST_TITLE, LOST_BODY,
+                                                     with_close_button=False, color="red")
+        elif not lost and self.lost is not None:
+            self.lost.remove()
+            self.lost = None
 
     def show(self, fingers: dict[str, np.ndarray]) -> None:
         """Set the joints of the fingers given as (4,) degrees θ_MCP, θ_PIP, θ_DIP, φ_MCP."""
@@ -88,6 +112,9 @@ def build_scene(client: viser.ClientHandle, hand: HandGeometry) -> HandScene:
     sensors and the camera, for this one client."""
     scene = client.scene
     scene.set_up_direction("+z")
+    # seen from above, viser's default environment map (a bright ceiling) washes the back of
+    # the hand out to white: light it with its default lights alone, less strongly
+    scene.configure_environment_map(None)
     scene.add_box("/hand/palm", color=SKIN, dimensions=hand.palm_size,
                   position=hand.palm_centre, opacity=0.9)
     out = HandScene(client)
@@ -113,11 +140,18 @@ def build_scene(client: viser.ClientHandle, hand: HandGeometry) -> HandScene:
         scene.add_frame(parent, position=position, wxyz=wxyz, show_axes=False)
         _segment(scene, parent, length, BONE_RADII[0] * 1.1)
         position = (length, 0.0, 0.0)
+    rows_x = float(np.mean([pos[0] for _, pos in hand.sensors])) if hand.sensors else 0.0
     for sensor_id, pos in hand.sensors:
         scene.add_box(f"/bracket/{sensor_id}", color=SENSOR, position=pos,
                       dimensions=(0.008, 0.008, 0.003))
-        scene.add_label(f"/bracket/{sensor_id}/label", sensor_id, position=(0.0, 0.0, 0.006))
+        # a row nearer the fingers labels above its sensors on screen, the row behind below
+        front = pos[0] >= rows_x
+        scene.add_label(f"/bracket/{sensor_id}/label", sensor_id,
+                        position=(0.004 if front else -0.004, 0.0, 0.003),
+                        font_screen_scale=LABEL_SCALE,
+                        anchor="bottom-center" if front else "top-center")
     centre = np.array(hand.palm_centre) + np.array([0.04, 0.0, 0.0])
+    client.camera.fov = float(CAMERA_FOV)
     # viser moves look_at with the position (the view direction is kept), so the position
     # goes first and look_at after it turns the camera onto the hand
     client.camera.position = tuple(centre + CAMERA_OFFSET)
@@ -149,6 +183,7 @@ class ViewerBridge:
         # sessions' own rigs differ by millimetres); build_scene then centres on its rig
         camera = self.server.initial_camera
         camera.up = (0.0, 0.0, 1.0)
+        camera.fov = float(CAMERA_FOV)
         camera.look_at = TYPICAL_CENTRE
         camera.position = tuple(np.array(TYPICAL_CENTRE) + CAMERA_OFFSET)
         self.server.on_client_connect(self._connected)

@@ -23,6 +23,7 @@ from server.live.calibrated import load_inputs
 from server.live.events import PoseEvent
 from server.live.fanout import CLOSE, Subscriber
 from server.services.access import still_shared, watching
+from server.states import RecordingState
 from server.viewer.bridge import build_scene
 from server.viewer.hand import HandGeometry, hand_geometry
 
@@ -31,6 +32,8 @@ log = logging.getLogger("maghand.viewer")
 CLIENT_PAGE = Path(viser.__file__).parent / "client" / "build" / "index.html"
 #: the hand is redrawn at most this often (s); a viewer behind skips to the newest pose
 MIN_INTERVAL = 1 / 60
+#: the hub's events that change what the 3D view says of the glove
+DEVICE_EVENTS = (RecordingState.DEVICE_LOST, "device_resumed")
 #: viser's client connects to `?websocket=`; point it at this session's proxy, with the
 #: page's token, before the (deferred, module) client script runs
 WEBSOCKET_PARAM = (
@@ -94,7 +97,9 @@ async def viewer_socket(websocket: WebSocket, session_id: str, db: DatabaseDep,
     revoked = share_id is not None and not await asyncio.to_thread(still_shared, db, token or "")
     pumps = [asyncio.create_task(_browser_to_viser(websocket, upstream)),
              asyncio.create_task(_viser_to_browser(upstream, websocket))]
-    driver = asyncio.create_task(_drive(client_future, hand, sub))
+    running = manager.running.get(session_id)
+    lost = running is not None and running.state == RecordingState.DEVICE_LOST
+    driver = asyncio.create_task(_drive(client_future, hand, sub, lost))
     tasks: list[asyncio.Task[Any]] = [*pumps, driver]
     try:
         if not revoked:
@@ -138,11 +143,14 @@ async def _viser_to_browser(upstream: ClientConnection, websocket: WebSocket) ->
 
 
 async def _drive(client_future: asyncio.Future[viser.ClientHandle], hand: HandGeometry,
-                 sub: Subscriber | None) -> str:
+                 sub: Subscriber | None, lost: bool = False) -> str:
     """Build this viewer's scene once viser knows the client, then follow the session's poses
-    (newest first when behind, at most every MIN_INTERVAL). Returns why the stream ended."""
+    (newest first when behind, at most every MIN_INTERVAL) and its device state (`lost` at
+    the start; then the device_lost / device_resumed events). Returns why the stream ended."""
     client = await client_future
     scene = await asyncio.to_thread(build_scene, client, hand)
+    if lost:
+        scene.device_lost(True)
     if sub is None:  # not live: the hand stays at rest
         await asyncio.Event().wait()
     assert sub is not None
@@ -151,6 +159,9 @@ async def _drive(client_future: asyncio.Future[viser.ClientHandle], hand: HandGe
         while not sub.queue.empty():
             messages.append(sub.queue.get_nowait())
         closing = any(m is CLOSE for m in messages)
+        for m in messages:
+            if isinstance(m, dict) and m.get("event") in DEVICE_EVENTS:
+                scene.device_lost(m["event"] == RecordingState.DEVICE_LOST)
         pose = next((m for m in reversed(messages) if isinstance(m, PoseEvent)), None)
         fingers = {} if pose is None else {
             f.name: a for f in hand.fingers if (a := pose.angles_of(f.name)) is not None}

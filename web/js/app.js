@@ -5,7 +5,10 @@ import { rigPage } from "./rig.js";
 import { devicesPage } from "./devices.js";
 import { wizardPage } from "./wizard.js";
 import { livePage } from "./live.js";
+import { passwordPage } from "./password.js";
+import { qualityLine } from "./quality.js";
 import { progressPage, reportPage } from "./report.js";
+import { forgetAllRunning, stillRunning } from "./running.js";
 import { LIVE_STATES } from "./states.js";
 
 async function loginPage() {
@@ -59,7 +62,7 @@ async function patientPage(id) {
     : h("p", { class: "muted" }, "No hand profile yet: enter the caliper measurements first.");
   const cals = h("table", {}, h("tr", {}, h("th", {}, "Kind"), h("th", {}, "Created"), h("th", {}, "Quality")),
     pt.calibrations.map((c) => h("tr", {}, h("td", {}, c.kind), h("td", {}, when(c.created_at, true)),
-      h("td", {}, h("code", {}, JSON.stringify(c.quality).slice(0, 120))))));
+      h("td", { class: "quality" }, qualityLine(c.kind, c.quality)))));
   const duration = (x) => x.stopped_at ? `${Math.round((Date.parse(x.stopped_at) - Date.parse(x.started_at)) / 1000)} s` : "—";
   const sess = h("table", { id: "sessions" }, h("tr", {}, h("th", {}, "Started"), h("th", {}, "State"), h("th", {}, "Length"), h("th", {}, "Frames"), h("th", {}, "")),
     sessions.data.map((x) => h("tr", { "data-session": x.id }, h("td", {}, when(x.started_at, true)), h("td", {}, x.state.replace("_", " ")),
@@ -114,6 +117,7 @@ async function usersPage() {
 
 const ROUTES = [
   [/^#\/login$/, loginPage],
+  [/^#\/account$/, passwordPage],
   [/^#\/patients$/, patientsPage],
   [/^#\/patients\/([^/]+)$/, patientPage],
   [/^#\/patients\/([^/]+)\/rig$/, rigPage],
@@ -150,7 +154,11 @@ async function route() {
 }
 
 let currentUser = null;
-document.getElementById("logout").addEventListener("click", () => {
+document.getElementById("logout").addEventListener("click", async () => {
+  const running = await stillRunning().catch(() => []);
+  if (running.length && !window.confirm(`${running.length === 1 ? "A session is" : `${running.length} sessions are`} still recording `
+    + `(started ${running.map((x) => when(x.started_at)).join(", ")} UTC). It goes on recording after you log out, until someone stops it. Log out anyway?`)) return;
+  forgetAllRunning();
   setToken(null); currentUser = null;
   document.getElementById("who").textContent = "";  // the next user's name, not this one's
   location.hash = "#/login";

@@ -11,8 +11,20 @@ function signal(dbm) {
     h("span", { class: "bars" }, [1, 2, 3, 4].map((i) => h("i", { class: i <= bars ? "on" : "" }))), ` ${dbm} dBm`);
 }
 
+/** What the device does now: a device a recording or take has is "recording" (its link
+ *  status alone says "connected", or "disconnected" on a list read before the take began). */
+export function deviceState(d) {
+  if (!d.in_use_by) return d.status;
+  return d.status === "lost" ? "link lost, recording" : "recording";
+}
+
+/** A device in a <select>: its name and what it does now. */
+export function deviceOption(d) {
+  return h("option", { value: d.id }, `${d.name} (${deviceState(d)})`);
+}
+
 function deviceRow(d, onCheck) {
-  return h("tr", { "data-device": d.id }, h("td", {}, d.name), h("td", {}, d.kind), h("td", { class: "status" }, d.status),
+  return h("tr", { "data-device": d.id }, h("td", {}, d.name), h("td", {}, d.kind), h("td", { class: "status" }, deviceState(d)),
     h("td", { class: "rate" }, typeof d.rate_hz === "number" ? `${fmt(d.rate_hz, 0)} Hz` : "—"), h("td", {}, signal(d.signal_dbm)),
     h("td", {}, d.sensor_ids.length ? d.sensor_ids.join(", ") : h("span", { class: "muted" }, "after a check")), h("td", {}, d.in_use_by || "—"),
     h("td", {}, mayChange() ? h("button", { type: "button", class: "secondary", onclick: () => onCheck(d) }, "Check connection") : ""));
@@ -59,6 +71,7 @@ export async function devicesPage() {
         } }, "Add")))));
     } catch (x) {
       scanState.textContent = "";
+      // the server's 503 says in words what is missing (no adapter, no Bluetooth service)
       err.textContent = x.status === 503 ? x.message : `Scan failed: ${x.message}`;
     } finally { clearInterval(ticker); scanBtn.disabled = false; }
   } }, "Scan for BLE gloves");

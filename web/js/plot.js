@@ -2,6 +2,8 @@
 // small x–y plot for progress across sessions. Shared by the clinician pages and the share view.
 
 const COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"];
+// more missing frames than this (or this many frame intervals of time) break a live line
+const GAP_FRAMES = 3;
 
 function setup(canvas) {
   const ratio = window.devicePixelRatio || 1;
@@ -23,6 +25,41 @@ function frame(ctx, w, h, pad, yMin, yMax, unit) {
   }
 }
 
+/** The stream's `t` (s since the session's start) as m:ss, or s below a minute. */
+export function clock(t) {
+  if (t < 60) return `${Math.round(t)} s`;
+  const m = Math.floor(t / 60), s = Math.round(t - 60 * m);
+  return s === 60 ? `${m + 1}:00` : `${m}:${String(s).padStart(2, "0")}`;
+}
+
+/** Ticks and labels of a time axis along `yAxis` from t0 to t1 (s, the session's clock);
+ *  the labels drawn (for the tests and screen readers). */
+function timeAxis(ctx, x, t0, t1, yAxis, w) {
+  const step = niceStep((t1 - t0) / 5);
+  ctx.strokeStyle = "#999"; ctx.fillStyle = "#555"; ctx.font = "10px sans-serif"; ctx.lineWidth = 1;
+  const labels = [];
+  for (let t = Math.ceil(Math.max(t0, 0) / step) * step; t <= t1 + 1e-9; t += step) {
+    const px = x(t), text = clock(t), half = ctx.measureText(text).width / 2;
+    ctx.beginPath(); ctx.moveTo(px, yAxis); ctx.lineTo(px, yAxis + 3); ctx.stroke();
+    ctx.fillText(text, Math.min(Math.max(px - half, 0), w - 2 * half), yAxis + 13);
+    labels.push(text);
+  }
+  return labels;
+}
+
+/** A mark's label beside its line at `px`, whole: right of the line when it fits before
+ *  `right`, else left of it, shortened with "…" only where the plot is narrower than the
+ *  label. Returns what was drawn and where ({label, x0, x1}). */
+function markLabel(ctx, label, px, left, right, y) {
+  ctx.font = "10px sans-serif"; ctx.fillStyle = "#b3472b";
+  let text = label;
+  while (text.length > 1 && ctx.measureText(text).width > right - left - 4) text = `${text.slice(0, -2)}…`;
+  const width = ctx.measureText(text).width;
+  const x0 = px + 2 + width <= right ? px + 2 : Math.max(left, px - 2 - width);
+  ctx.fillText(text, x0, y);
+  return { label: text, x0: Math.round(x0), x1: Math.round(x0 + width) };
+}
+
 function niceStep(raw) {
   const p = 10 ** Math.floor(Math.log10(Math.max(raw, 1e-9)));
   for (const m of [1, 2, 5, 10]) if (m * p >= raw) return m * p;
@@ -39,8 +76,22 @@ export class LinePlot {
     this.draw();
   }
 
-  /** Adds one sample: `t` seconds, `values` an object name → number (null/undefined = gap). */
-  push(t, values) {
+  /** Adds one sample: `t` seconds, `values` an object name → number (null/undefined = gap).
+   *  `seq` (the stream's frame number), when given, tells missed frames: a jump of more than
+   *  GAP_FRAMES frames in `seq`, or in `t` of more than GAP_FRAMES frame intervals, breaks the
+   *  lines there instead of joining the two sides with a straight line that looks like motion. */
+  push(t, values, seq) {
+    const gap = this.last !== undefined && this.gapBefore(t, seq);
+    if (gap) {
+      this.breaks = (this.breaks || 0) + 1;
+      this.canvas.dataset.breaks = String(this.breaks);
+      this.data.forEach((d) => d.push([t, null]));
+    }
+    if (typeof seq === "number") {  // the frame interval: consecutive frames' spacing, smoothed
+      const dt = t - this.last;
+      if (!gap && seq - this.lastSeq === 1 && dt > 0) this.frameS = this.frameS ? 0.95 * this.frameS + 0.05 * dt : dt;
+      this.lastSeq = seq;
+    }
     this.names.forEach((n, i) => {
       const v = values[n];
       this.data[i].push([t, typeof v === "number" && isFinite(v) ? v : null]);
@@ -49,6 +100,12 @@ export class LinePlot {
     });
     this.last = t;
     this.redraw();
+  }
+
+  /** Whether frames are missing between the last sample and one at `t` (frame `seq`). */
+  gapBefore(t, seq) {
+    if (typeof seq === "number" && typeof this.lastSeq === "number" && seq - this.lastSeq > GAP_FRAMES) return true;
+    return !!this.frameS && t - this.last > GAP_FRAMES * this.frameS;
   }
 
   /** A dashed vertical line at `t` with its label (an event mark). */
@@ -60,19 +117,21 @@ export class LinePlot {
 
   draw() {
     const { ctx, w, h } = setup(this.canvas);
-    const pad = { l: 34, r: 6, t: 16, b: 6 };
+    const pad = { l: 34, r: 8, t: 16, b: 20 };
     frame(ctx, w, h, pad, this.yMin, this.yMax, this.unit);
     ctx.fillStyle = "#222"; ctx.font = "bold 12px sans-serif"; ctx.fillText(this.title, pad.l, 12);
-    const t1 = this.last ?? this.windowS, t0 = t1 - this.windowS;
+    const t1 = Math.max(this.last ?? this.windowS, this.windowS), t0 = t1 - this.windowS;
     const x = (t) => pad.l + (w - pad.l - pad.r) * (t - t0) / this.windowS;
     const y = (v) => pad.t + (h - pad.t - pad.b) * (1 - (Math.min(Math.max(v, this.yMin), this.yMax) - this.yMin) / (this.yMax - this.yMin));
-    ctx.font = "10px sans-serif";
+    this.canvas.dataset.axis = timeAxis(ctx, x, t0, t1, h - pad.b, w).join(" ");
+    const drawn = [];
     for (const [t, label] of this.marks) {
       if (t < t0 || t > t1) continue;
       ctx.strokeStyle = "#e76f51"; ctx.lineWidth = 1; ctx.setLineDash([3, 3]); ctx.beginPath();
       ctx.moveTo(x(t), pad.t); ctx.lineTo(x(t), h - pad.b); ctx.stroke(); ctx.setLineDash([]);
-      ctx.fillStyle = "#b3472b"; ctx.fillText(label.slice(0, 18), x(t) + 2, pad.t + 10);
+      drawn.push(markLabel(ctx, label, x(t), pad.l, w - pad.r, pad.t + 10 + 11 * (drawn.length % 3)));
     }
+    this.canvas.dataset.marks = JSON.stringify(drawn);
     this.names.forEach((n, i) => {
       ctx.strokeStyle = COLOURS[i % COLOURS.length]; ctx.lineWidth = 2; ctx.beginPath();
       let drawing = false;
@@ -158,7 +217,7 @@ export class FingerPlots {
   }
   /** One docs/api.md stream message with `seq` and `fingers`. */
   push(msg) {
-    for (const [f, plot] of Object.entries(this.plots)) plot.push(msg.t, (msg.fingers || {})[f] || {});
+    for (const [f, plot] of Object.entries(this.plots)) plot.push(msg.t, (msg.fingers || {})[f] || {}, msg.seq);
   }
   mark(t, label) { for (const plot of Object.values(this.plots)) plot.mark(t, label); }
 }
@@ -167,10 +226,11 @@ export class FingerPlots {
  *  knuckle angle against 90°). */
 export function tracePlot(canvas, t, values, { title = "", target = null, yMin = -20, yMax = 120, unit = "°" } = {}) {
   const { ctx, w, h } = setup(canvas);
-  const pad = { l: 34, r: 8, t: 16, b: 16 };
+  const pad = { l: 34, r: 8, t: 16, b: 20 };
   frame(ctx, w, h, pad, yMin, yMax, unit);
   const t1 = Math.max(10, t.length ? t[t.length - 1] : 0);
   const x = (s) => pad.l + (w - pad.l - pad.r) * s / t1;
+  canvas.dataset.axis = timeAxis(ctx, x, 0, t1, h - pad.b, w).join(" ");
   const y = (v) => pad.t + (h - pad.t - pad.b) * (1 - (Math.min(Math.max(v, yMin), yMax) - yMin) / (yMax - yMin));
   if (target !== null) {
     ctx.strokeStyle = "#e0a000"; ctx.setLineDash([5, 4]); ctx.beginPath();
@@ -187,5 +247,4 @@ export function tracePlot(canvas, t, values, { title = "", target = null, yMin =
     drawing = true;
   });
   ctx.stroke();
-  ctx.fillStyle = "#555"; ctx.font = "11px sans-serif"; ctx.fillText(`${Math.round(t1)} s`, w - pad.r - 24, h - 3);
 }

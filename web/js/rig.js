@@ -1,6 +1,6 @@
 // Caliper hand-dimension entry: a form per finger, the sensors and the magnet, prefilled from
 // the patient's rig or the simulated glove's suggestion; the server's 422 marks the fields.
-import { api } from "./api.js";
+import { api, mayChange } from "./api.js";
 import { errorBox, h, show } from "./dom.js";
 
 const FINGERS = ["index", "middle", "ring", "pinky"];
@@ -36,8 +36,14 @@ function handDiagram() {
   return svg;
 }
 
-function num(path, value, label, attrs = {}) {
-  const input = h("input", { type: "number", step: "any", required: true, "data-path": path, value: value ?? "", ...attrs });
+/** A measurement as a caliper reads it: mm to 0.1 (a remanence in T to 0.01), not the
+ *  float a simulated glove's suggestion carries. */
+export function rounded(value, digits = 1) {
+  return typeof value === "number" && isFinite(value) ? String(Number(value.toFixed(digits))) : value ?? "";
+}
+
+function num(path, value, label, { digits = 1, ...attrs } = {}) {
+  const input = h("input", { type: "number", step: "any", required: true, "data-path": path, value: rounded(value, digits), ...attrs });
   return h("label", { class: "inline" }, label, " ", input, h("span", { class: "field-error", "data-error-for": path }));
 }
 
@@ -63,11 +69,16 @@ function collect(form, base, hand) {
   return { hand, fingers, sensors, magnet, magnets_on };
 }
 
+/** Takes every mark of an earlier 422 off the form (its messages and red outlines). */
+function clearErrors(form) {
+  form.querySelectorAll(".field-error").forEach((e) => { e.textContent = ""; });
+  form.querySelectorAll("input.invalid").forEach((e) => { e.classList.remove("invalid"); e.removeAttribute("aria-invalid"); });
+}
+
 /** Puts each `path: message` of a 422 detail next to its field (also the readers' own
  * `key 'path': message` and `key 'path' must ...`); the rest in `general`. */
 export function markErrors(form, detail, general) {
-  form.querySelectorAll(".field-error").forEach((e) => { e.textContent = ""; });
-  form.querySelectorAll("input.invalid").forEach((e) => e.classList.remove("invalid"));
+  clearErrors(form);
   const rest = [];
   for (const part of String(detail).split("; ")) {
     const m = /^key '([\w.[\]-]+)':? (.*)$/.exec(part) || /^([\w.[\]-]+): (.*)$/.exec(part);
@@ -94,17 +105,17 @@ export async function rigPage(patientId) {
       base.sensors.map((s) => h("div", {}, ["x", "y", "z"].map((a, i) => num(`sensors.${s.id}.position_mm[${i}]`, s.position_mm[i], `${s.id} ${a} (mm)`))))),
     h("fieldset", {}, h("legend", {}, "Magnet"),
       num("magnet.length_mm", base.magnet.length_mm, "Magnet length (mm)"), num("magnet.diameter_mm", base.magnet.diameter_mm, "Magnet diameter (mm)"),
-      num("magnet.remanence_T", base.magnet.remanence_T, "Remanence (T)"),
+      num("magnet.remanence_T", base.magnet.remanence_T, "Remanence (T)", { digits: 2 }),
       h("div", { "data-path": "magnets_on" }, "Fingers wearing a magnet: ", FINGERS.map((f) => h("label", { class: "inline" },
         h("input", { type: "checkbox", "data-magnet": f, checked: base.magnets_on.includes(f) }), ` ${f}`)))),
-    h("button", { type: "submit" }, "Save hand profile"), err);
+    mayChange() ? h("button", { type: "submit" }, "Save hand profile") : h("p", { class: "muted" }, "Read-only: a viewer cannot change the hand profile."), err);
   form.addEventListener("submit", async (e) => {
     e.preventDefault();
     err.className = "error"; err.textContent = "";
     try {
       const r = await api(`/api/patients/${patientId}/rig`, { method: "PUT", body: collect(form, base, p.data.hand) });
       err.className = "ok"; err.textContent = `Saved: hand profile v${r.data.version}.`;
-      form.querySelectorAll(".field-error").forEach((x) => { x.textContent = ""; });
+      clearErrors(form);
     } catch (x) {
       if (x.status === 422) markErrors(form, x.message, err); else err.textContent = x.message;
     }

@@ -1,14 +1,32 @@
 // Follows a session's WebSocket stream: feeds the finger plots, keeps the ROM reached so far,
 // shows the device state (live, device lost, stopped) and draws event marks on the plots. Used by the live page and the share view.
 import { streamUrl } from "./api.js";
-import { h } from "./dom.js";
+import { fmt, h } from "./dom.js";
 import { FingerPlots } from "./plot.js";
 import { STATE } from "./states.js";
 
 const JOINTS = ["mcp", "pip", "dip"];
 
-/** Connects; returns {close()}. `plotsEl` gets the canvases, `stateEl` the state, `romEl` the ROM table. */
-export function follow(sessionId, tok, { plotsEl, stateEl, romEl, onEvent = () => {} }) {
+/** The marks of a session in a <ul>, each once: the ones stored before the page opened
+ *  (loaded) and the ones the stream brings may overlap. `t` is the stream's clock. */
+export function markList(ul, onAdd = () => {}) {
+  const seen = new Set();
+  return {
+    add(t, label) {
+      const key = `${Number(t).toFixed(3)}|${label}`;
+      if (seen.has(key)) return;
+      seen.add(key);
+      ul.append(h("li", { "data-mark": label, "data-t": t }, `${fmt(t)} s: ${label}`));
+      onAdd(t, label);
+    },
+    clear() { seen.clear(); ul.replaceChildren(); },
+  };
+}
+
+/** Connects; returns {close(), lastT, mark()}. `plotsEl` gets the canvases, `stateEl` the
+ *  state, `romEl` the ROM table; `onEvent(msg)` gets every event message with `lastT`, the
+ *  stream time of the last pose before it (null before any), and `onPose(msg)` every pose. */
+export function follow(sessionId, tok, { plotsEl, stateEl, romEl, onEvent = () => {}, onPose = () => {} }) {
   let plots = null, closed = false;
   const rom = {};
   let lastRom = 0;
@@ -21,22 +39,29 @@ export function follow(sessionId, tok, { plotsEl, stateEl, romEl, onEvent = () =
   const ack = setInterval(() => {
     if (shown !== null && shown !== acked && ws.readyState === WebSocket.OPEN) { acked = shown; ws.send(JSON.stringify({ ack: shown })); }
   }, 100);
+  const marks = [];  // every mark drawn so far: plots made later draw them too
+  const newPlots = (fingers) => {
+    plots = new FingerPlots(plotsEl, fingers);
+    for (const [t, label] of marks) plots.mark(t, label);
+  };
   ws.onmessage = (m) => {
     const msg = JSON.parse(m.data);
-    if (msg.event === "mark") { if (plots) plots.mark(msg.t, msg.label); onEvent(msg); return; }
+    if (msg.event) msg.lastT = handle.lastT;
+    if (msg.event === "mark") { onEvent(msg); return; }  // the page's markList draws it (once)
     if (msg.event) {
-      if (msg.event === "subscribed") { plots = new FingerPlots(plotsEl, msg.fingers); setState(msg.state === STATE.DEVICE_LOST ? "device lost" : "live", msg.state === STATE.DEVICE_LOST ? "state-lost" : "state-live"); }
+      if (msg.event === "subscribed") { newPlots(msg.fingers); setState(msg.state === STATE.DEVICE_LOST ? "device lost" : "live", msg.state === STATE.DEVICE_LOST ? "state-lost" : "state-live"); }
       else if (msg.event === STATE.DEVICE_LOST) setState("device lost", "state-lost");
       else if (msg.event === "device_resumed") setState("live", "state-live");
       else setState(msg.event.replace("_", " "), "muted");
       onEvent(msg);
       return;
     }
-    if (!plots) plots = new FingerPlots(plotsEl, Object.keys(msg.fingers || {}));
+    if (!plots) newPlots(Object.keys(msg.fingers || {}));
     if (stateEl.dataset.state !== "live") setState("live", "state-live");
     plots.push(msg);
     handle.lastT = msg.t;
     if (typeof msg.seq === "number") shown = msg.seq;
+    onPose(msg);
     for (const [f, a] of Object.entries(msg.fingers || {})) {
       rom[f] ??= {};
       for (const j of JOINTS) if (typeof a[j] === "number") {
@@ -46,9 +71,23 @@ export function follow(sessionId, tok, { plotsEl, stateEl, romEl, onEvent = () =
     }
     if (romEl && performance.now() - lastRom > 500) { lastRom = performance.now(); romEl.replaceChildren(romTable(rom)); }
   };
-  ws.onclose = (e) => { clearInterval(ack); if (!closed) setState(e.code === 4401 ? "the share link ended" : "stream closed", "muted"); onEvent({ event: "closed", code: e.code }); };
+  /** Forgets everything shown of the patient (a share that ended): plots, ROM, state. */
+  const forget = () => {
+    for (const k of Object.keys(rom)) delete rom[k];
+    plots = null;
+    marks.length = 0;
+    plotsEl.replaceChildren();
+    if (romEl) romEl.replaceChildren();
+  };
+  ws.onclose = (e) => {
+    clearInterval(ack);
+    if (e.code === 4401) forget();  // revoked or expired: nothing of the patient stays
+    if (!closed) setState(e.code === 4401 ? "the share link ended" : "stream closed", "muted");
+    onEvent({ event: "closed", code: e.code });
+  };
   ws.onerror = () => {};
-  const handle = { close() { closed = true; ws.close(); }, rom, lastT: null, mark: (t, label) => plots && plots.mark(t, label) };
+  const mark = (t, label) => { marks.push([t, label]); if (plots) plots.mark(t, label); };
+  const handle = { close() { closed = true; ws.close(); }, rom, lastT: null, mark };
   return handle;
 }
 

@@ -40,6 +40,23 @@ def test_holds_are_found_and_named_in_the_exercise_order() -> None:
         assert rec.t[hold.end - 1] - rec.t[hold.start] >= 0.8
 
 
+def test_what_the_hand_holds_after_the_exercise_is_left_out() -> None:
+    """Issue 33: a correct take was rejected with "14 held poses that do not alternate". The
+    take went on after the exercise's last straight hold (the simulated glove plays its take
+    again from the start; a wearer relaxes before Finish is pressed), and the 14th hold was
+    counted as part of the exercise. The exercise is its first 13 holds; what follows is
+    ignored."""
+    rig = default_rig()
+    rec = simulate(rig, make_motion("glide", 50.0), SimulationOptions(noise_ut=0.5, seed=3)
+                   ).recording
+    again = np.arange(int(49.0 * 50)) % rec.n_frames  # 5 s past the end: a hook fist again
+    meas = measurements(rig, replace(rec, t=np.arange(again.size) / 50.0, raw=rec.raw[again]),
+                        geometry(rig), None)
+    holds = segment_glide(np.arange(again.size) / 50.0, meas.y, meas.usable, 0.5, "glide.csv")
+    assert [h.name for h in holds][1::2] == ["hook fist", "full fist", "tabletop"] * 2
+    assert len(holds) == 13 and holds[-1].end <= 47.0 * 50
+
+
 def test_a_fist_that_clips_every_sensor_is_still_a_hold() -> None:
     """Four sensors in a row under a 350 µT range: through the second, deeper full fist every
     sensor clips (no reading left), yet the exercise is found in order, and the fit takes its

@@ -15,6 +15,7 @@ import httpx
 import pytest
 from bleak import BleakScanner
 
+from server.devices.scan import NO_ADAPTER, NO_SERVICE
 from tests.server.devices.fake_radio import LEGACY, SPEC, V1
 from tests.server.flow import new_patient, wait_until
 from tests.server.live_server import LiveServer
@@ -196,7 +197,10 @@ def test_without_bluetooth_scan_and_connect_answer_503(tmp_path: Path) -> None:
         with server.client(server.token()) as c:
             r = c.post("/api/devices/scan", json={"timeout_s": 0.5})
             assert r.status_code == 503, r.text
-            assert "Bluetooth is not available on this server" in r.json()["detail"]
+            detail = r.json()["detail"]  # in words, not a Python exception (issue 33)
+            assert detail in (NO_SERVICE, NO_ADAPTER) \
+                or detail.startswith("Bluetooth is not available on this server"), detail
+            assert "Error" not in detail and "Errno" not in detail, detail
             r = c.post("/api/devices", json={"address": V1.address})
             assert r.status_code == 201 and r.json()["signal_dbm"] is None
             r = c.post(f"/api/devices/{V1_ID}/check", json={"seconds": 0.5})
