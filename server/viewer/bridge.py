@@ -47,6 +47,8 @@ CYLINDER_ALONG_X = (float(np.cos(np.pi / 4)), 0.0, float(np.sin(np.pi / 4)), 0.0
 CAMERA_OFFSET = np.array([-0.1, -0.015, 0.22])
 #: the camera's vertical field of view: viser's 75° shows the hand small in a 380 px frame
 CAMERA_FOV = np.radians(50.0)
+#: the environment map's brightness (viser's default is 1)
+ENVIRONMENT_INTENSITY = 0.35
 #: the sensor labels: smaller than viser's default, so neighbours 18 mm apart do not overlap
 LABEL_SCALE = 0.6
 #: the centre of a typical hand in the hand frame (m): the palm's front, between the knuckles
@@ -113,8 +115,9 @@ def build_scene(client: viser.ClientHandle, hand: HandGeometry) -> HandScene:
     scene = client.scene
     scene.set_up_direction("+z")
     # seen from above, viser's default environment map (a bright ceiling) washes the back of
-    # the hand out to white: light it with its default lights alone, less strongly
-    scene.configure_environment_map(None)
+    # the hand out to white: the same map, dimmer. (No map at all, hdri=None, kept headless
+    # Chromium's software WebGL so busy that the page around the view stopped answering.)
+    scene.configure_environment_map("warehouse", environment_intensity=ENVIRONMENT_INTENSITY)
     scene.add_box("/hand/palm", color=SKIN, dimensions=hand.palm_size,
                   position=hand.palm_centre, opacity=0.9)
     out = HandScene(client)

@@ -105,3 +105,11 @@ def drawn_pixels(image: Image.Image) -> int:
     """Pixels that are not the white background: something is drawn."""
     grey = image.convert("L").point(lambda v: 255 if v < 235 else 0)
     return sum(1 for v in grey.get_flattened_data() if v)
+
+
+
+def drawn_box(image: Image.Image) -> tuple[int, int]:
+    """Width and height (px) of what is drawn (not the white background) in `image`: the
+    hand in hand_region's crop of the 3D view; 0 × 0 if nothing."""
+    box = image.convert("L").point(lambda v: 255 if v < 235 else 0).getbbox()
+    return (box[2] - box[0], box[3] - box[1]) if box else (0, 0)

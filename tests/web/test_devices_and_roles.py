@@ -95,7 +95,10 @@ def test_wizards_cancel_redo_and_show_why_a_take_was_rejected(
     page.get_by_role("button", name="Finish").click(timeout=60_000)
     sync_api.expect(page.get_by_text("Accepted: the calibration is stored.")).to_be_visible()
     assert c.post("/api/devices/sim/simulate", json={"disturbance_uT": 40.0}).status_code == 204
-    page.get_by_role("button", name="Redo").click()
+    # an accepted take offers no Redo (it would store a second check): a new take, then
+    assert page.get_by_role("button", name="Redo").count() == 0
+    page.get_by_role("button", name="Back to the patient").click()
+    page.get_by_role("button", name="Environment check").click()
     page.get_by_role("button", name="Start").click()
     page.get_by_role("button", name="Finish").click(timeout=60_000)
     rejected = page.get_by_role("alert").filter(has_text="Rejected")
@@ -129,7 +132,8 @@ def test_wizards_cancel_redo_and_show_why_a_take_was_rejected(
     page.get_by_role("button", name="Finish").click(timeout=90_000)
     sync_api.expect(page.get_by_text("Accepted: the calibration is stored.")).to_be_visible(
         timeout=120_000)
-    sync_api.expect(page.locator("table.quality")).to_contain_text("refit")
+    sync_api.expect(page.locator("table.quality")).to_contain_text(
+        "Fit made again with the glide")
     cals = c.get(f"/api/patients/{patient['id']}").json()["calibrations"]
     assert [k["kind"] for k in cals][-2:] == ["glide", "fit"]
     assert cals[-1]["quality"]["with_glide"] is True

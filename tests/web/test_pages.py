@@ -41,7 +41,9 @@ def rig_and_wizards(page: Any, server: LiveServer) -> str:
     page.get_by_role("button", name="Enter hand dimensions").click()
     bone = page.get_by_label("index proximal (mm)")
     sim = server.client(server.token()).get("/api/devices/sim").json()["suggested_rig"]
-    assert float(bone.input_value()) == pytest.approx(sim["fingers"]["index"]["bones_mm"][0])
+    # prefilled as a caliper reads it: to 0.1 mm
+    assert float(bone.input_value()) == pytest.approx(sim["fingers"]["index"]["bones_mm"][0],
+                                                      abs=0.051)
     bone.fill("500")
     page.get_by_role("button", name="Save hand profile").click()
     err = page.locator('[data-error-for="fingers.index.bones_mm[0]"]')
@@ -77,7 +79,7 @@ def rig_and_wizards(page: Any, server: LiveServer) -> str:
         page.get_by_role("button", name="Finish").click()
         sync_api.expect(page.get_by_text("Accepted: the calibration is stored.")).to_be_visible(
             timeout=90_000)
-        page.get_by_role("button", name="Accept").click()
+        page.get_by_role("button", name="Back to the patient").click()
         sync_api.expect(page.get_by_role("heading", name="Ada Browser")).to_be_visible()
     kinds = [c["kind"] for c in
              server.client(server.token()).get(f"/api/patients/{patient_id}").json()
