@@ -103,7 +103,11 @@ def test_live_page_clock_plots_3d_view_devices_and_logout(server: LiveServer,
 
         # logging out while the session records asks first; declining stays logged in
         dialogs: list[str] = []
-        page.once("dialog", lambda d: (dialogs.append(d.message), d.dismiss()))
+
+        def decline(dialog: Any) -> None:
+            dialogs.append(dialog.message)
+            dialog.dismiss()
+        page.once("dialog", decline)
         page.get_by_role("button", name="Log out").click()
         page.wait_for_timeout(1000)
         assert dialogs and "still recording" in dialogs[0], dialogs
