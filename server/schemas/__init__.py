@@ -9,6 +9,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from server.schemas.marks import MarkBrief
+
 Role = Literal["admin", "clinician", "viewer"]
 
 
@@ -21,6 +23,13 @@ class UserCreate(BaseModel):
     username: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.@-]+$")
     password: str = Field(min_length=8, max_length=200)
     role: Role
+
+
+class PasswordChange(BaseModel):
+    """POST /api/users/me/password: the caller's current password and the new one."""
+
+    current_password: str = Field(min_length=1, max_length=200)
+    new_password: str = Field(min_length=8, max_length=200)
 
 
 class UserRead(BaseModel):
@@ -136,6 +145,8 @@ class SessionRead(BaseModel):
     poses: Literal["final", "live", "none"]
     message: str
     notes: str = ""
+    #: the session's marks so far, in time order (a share page opened late shows them)
+    marks: list[MarkBrief] = []
 
 
 class SessionUpdate(BaseModel):
