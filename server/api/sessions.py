@@ -49,7 +49,9 @@ def get_session(session_id: str, db: DbDep, settings: SettingsDep, manager: Mana
                 token: TokenDep) -> SessionRead:
     caller, rec = recording_caller(db, settings, token, session_id)
     audit(db, caller.name, "read", f"session:{rec.id}")
-    return sessions.session_read(db, rec, manager.running.get(rec.id))
+    read = sessions.session_read(db, rec, manager.running.get(rec.id))
+    # a share link shows the live session, not the clinician's notes on it
+    return read if caller.share_id is None else read.model_copy(update={"notes": ""})
 
 
 @router.patch("/{session_id}", response_model=SessionRead)

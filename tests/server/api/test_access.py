@@ -78,6 +78,9 @@ def test_share_link_opens_one_session_read_only_until_revoked(
         server: AnyServer, world: dict[str, Any]) -> None:
     t, pid, sid = world["tokens"], world["patient"]["id"], world["session"]["id"]
     with server.client(t["carla"]) as owner:
+        assert owner.patch(f"/api/sessions/{sid}", json={"notes": "pain at 60°"}).status_code \
+            == 200
+        assert owner.get(f"/api/sessions/{sid}").json()["notes"] == "pain at 60°"
         r = owner.post(f"/api/sessions/{sid}/share", json={"expires_in_minutes": 30})
         assert r.status_code == 201, r.text
         share = r.json()
@@ -89,7 +92,8 @@ def test_share_link_opens_one_session_read_only_until_revoked(
         rig = owner.get(f"/api/patients/{pid}").json()["rig"]
         owner.put(f"/api/patients/{other['id']}/rig", json=rig)
     with server.client(share["token"]) as guest:
-        assert guest.get(f"/api/sessions/{sid}").status_code == 200
+        seen = guest.get(f"/api/sessions/{sid}")
+        assert seen.status_code == 200 and seen.json()["notes"] == ""  # not the clinician's
         assert guest.get(f"/api/sessions/{sid}/report").status_code == 401
         assert guest.get(f"/api/patients/{other['id']}").status_code == 401
         assert guest.get(f"/api/patients/{pid}").status_code == 401
