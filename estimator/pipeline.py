@@ -25,9 +25,10 @@ from estimator.model import Geometry, compiled_model, thesis_bounded, uniform_ba
 from estimator.rig import Rig
 from estimator.solver import EstimateOptions, EstimateResult, estimate_sequence
 from estimator.solver.noise import estimate_noise
-from estimator.solver.result import FrameStatus
+from estimator.solver.result import UNJUDGED, FrameStatus
 from estimator.solver.sequence import Progress
 from estimator.timing import stage
+from estimator.uncertainty import OFFLINE, SdInputs, frames_sd, rigs_spread, sd_inputs
 from estimator.uniform import complement, fit_field, smooth_field
 
 FloatArray = NDArray[np.float64]
@@ -53,27 +54,48 @@ def estimate_recording(rig: Rig, rec: Recording, options: EstimateOptions,
     `refine`, where it applies (estimator.calibration.refine), the rig is refined on this
     recording and the result's `refined` says so. A fit with alternative rigs (four fingers
     on four sensors) is estimated on each, and the poses are their median
-    (estimator.consensus)."""
+    (estimator.consensus). Each judged frame's angles get their sd (estimator.uncertainty)."""
+    result, judged, inputs = estimate_with_inputs(rig, rec, options, fingers, sensors, iron,
+                                                  fit, progress, background, refine)
+    result.sd_deg = frames_sd(judged, inputs, OFFLINE, len(result.fingers))
+    return result
+
+
+def estimate_with_inputs(rig: Rig, rec: Recording, options: EstimateOptions,
+                         fingers: list[str] | None = None, sensors: list[str] | None = None,
+                         iron: IronCalibration | None = None, fit: FitCalibration | None = None,
+                         progress: Progress | None = None,
+                         background: BackgroundChoice = "auto", refine: bool = True
+                         ) -> tuple[EstimateResult, NDArray[np.bool_], SdInputs]:
+    """estimate_recording without the sd: the result, its judged frames (F,) (solved, status
+    not in UNJUDGED) and what their sd is made from (estimator.uncertainty.SdInputs), so that
+    bench/uncertainty.py can choose the constants on the same solves."""
     options = options.validate()
     fits = [fit] if fit is None else [fit, *fit.alternatives]
     share = _share(progress, len(fits))
     runs = [_estimate_on(rig, rec, options, fingers, sensors, iron,
                          f if f is None else replace(f, alternatives=()), share, background, refine)
             for f in fits]
-    result, model, y, mask = runs[0]
+    result, model, y, mask, geom = runs[0]
     if len(runs) > 1:
         result = consensus([r[0] for r in runs], model, y, mask)
     _judge_fit(result, model, y, mask, options)
-    return result
+    states = np.where(np.isin(result.status, list(UNJUDGED))[:, None, None], np.nan,
+                      result.states)
+    judged, inputs = sd_inputs(
+        model, states, mask, options.noise_ut or estimate_noise(y, mask), result.residual_ut,
+        options, uniform_basis(geom) if result.background == "estimated" else None,
+        rigs_spread([r[0].states for r in runs]))
+    return result, judged, inputs
 
 
 def _estimate_on(rig: Rig, rec: Recording, options: EstimateOptions, fingers: list[str] | None,
                  sensors: list[str] | None, iron: IronCalibration | None,
                  fit: FitCalibration | None, progress: Progress | None,
                  background: BackgroundChoice, refine: bool
-                 ) -> tuple[EstimateResult, _core.Model, FloatArray, NDArray[np.bool_]]:
+                 ) -> tuple[EstimateResult, _core.Model, FloatArray, NDArray[np.bool_], Geometry]:
     """estimate_recording on one rig, before its misfit judgement: the result, and the model,
-    calibrated readings (F, 3N) and usable mask (F, 3N) it is judged on."""
+    calibrated readings (F, 3N) and usable mask (F, 3N) it is judged on, and its geometry."""
     front = front_end(rig, options, fingers, sensors, iron, fit, background,
                       quaternions=rec.quaternions is not None, live=False)
     geom, model, mode, reason = front.geometry, front.model, front.background, front.message
@@ -103,7 +125,7 @@ def _estimate_on(rig: Rig, rec: Recording, options: EstimateOptions, fingers: li
     result.background = mode
     result.message = reason
     result.refined = refined
-    return result, model, y, mask
+    return result, model, y, mask, geom
 
 
 def _judge_fit(result: EstimateResult, model: _core.Model, y: FloatArray,

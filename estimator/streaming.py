@@ -52,9 +52,10 @@ from estimator.solver.lookback import LookBack
 from estimator.solver.noise import estimate_noise
 from estimator.solver.options import EstimateOptions
 from estimator.solver.result import FrameStatus
-from estimator.solver.rows import residuals
+from estimator.solver.rows import READING, residuals
 from estimator.solver.sequence import make_tracker
 from estimator.threads import serial
+from estimator.uncertainty import LIVE, SdInputs, sd_inputs
 
 FloatArray = NDArray[np.float64]
 #: Frames whose readings give the noise level when neither the caller nor the fit gives it
@@ -130,6 +131,9 @@ class StreamingEstimator:
         self._cooldown_from_rate = reseed_cooldown is None  # RESEED_COOLDOWN_S once seen
         self._cooldown = RESEED_COOLDOWN_FRAMES if reseed_cooldown is None else reseed_cooldown
         self._tracker = self._new_tracker()
+        #: what the last frame's sd was made from (None when it failed): for choosing the
+        #: constants on the same solves (bench/uncertainty.py)
+        self.last_inputs: SdInputs | None = None
         self.lookback = LookBack(self._model, self._options.seeds(),
                                  self._options.pose_prior(self._model.n_fingers)) \
             if look_back else None
@@ -186,8 +190,15 @@ class StreamingEstimator:
                                      / max(int(n_valid[0]), 1))
                 state = looked
         angles = np.degrees(full_angles(state.reshape(-1, 3)))
+        sd = None
+        self.last_inputs = None
+        if not failed:
+            _, self.last_inputs = sd_inputs(self._model, state.reshape(1, -1, 3),
+                                            kinds == READING, self.noise_ut,
+                                            np.array([residual]), self._options)
+            sd = self.last_inputs.sd(LIVE)[0]
         return LivePose(t, list(self.fingers), np.full_like(angles, np.nan) if failed else angles,
-                        name, math.nan if failed else residual, bool(reseeded[0]) or swapped)
+                        name, math.nan if failed else residual, bool(reseeded[0]) or swapped, sd)
 
     def _validate(self, t: float, raw: FloatArray, quaternion: FloatArray | None
                   ) -> tuple[float, FloatArray, FloatArray | None]:
