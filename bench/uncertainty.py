@@ -122,6 +122,7 @@ def joined(parts: list[SdInputs]) -> SdInputs | None:
                    field_ut=np.concatenate([p.field_ut for p in parts]),
                    noise_ut=np.concatenate([p.noise_ut for p in parts]),
                    residual_ut=np.concatenate([p.residual_ut for p in parts]),
+                   states=np.concatenate([p.states for p in parts]),
                    spread=None if any(s is None for s in spreads)
                    else np.concatenate(spreads))  # type: ignore[arg-type]
 
@@ -208,12 +209,31 @@ def pooled(scores: list[Scores]) -> Scores:
 def row(label: str, s: Scores) -> str:
     one, two = s.within(1.0), s.within(2.0)
     kinds = " ".join(f"{100 * v:4.0f}" for v in two[:3])
+    medians = " ".join(f"{v:4.1f}" for v in np.median(s.sd, axis=0))
     return (f"{label:24} {100 * s.frames:5.1f} {np.mean(s.error):6.2f} {np.mean(s.sd):6.2f} "
-            f"{np.median(s.sd):6.2f} {100 * one[3]:6.1f} {100 * two[3]:6.1f}  {kinds}")
+            f"{np.median(s.sd):6.2f} {100 * one[3]:6.1f} {100 * two[3]:6.1f}  {kinds}  "
+            f"{medians}")
 
 
 HEADER = (f"{'glove':24} {'judg%':>5} {'|err|':>6} {'sd':>6} {'sd p50':>6} {'±1sd%':>6} "
-          f"{'±2sd%':>6}  ±2sd% MCP PIP abd")
+          f"{'±2sd%':>6}  ±2sd% MCP PIP abd  sd p50 MCP PIP abd")
+#: a fist: every finger's true MCP past this (degrees)
+FIST_DEG = 60.0
+
+
+def fist(truth: FloatArray, solved: Solved, constants: UncertaintyModel) -> str:
+    """Over the judged frames where every finger is in a fist: mean |error| and median sd
+    of MCP and PIP, and the share within ±2 sd ('' when the test has no fist)."""
+    if solved.inputs is None:
+        return ""
+    frames = np.all(truth[solved.judged][..., 0] > FIST_DEG, axis=1)
+    if truth.shape[1] < 2 or not frames.any():
+        return ""
+    sd = solved.inputs.sd(constants)[frames][..., :2]
+    error = np.abs(solved.angles[solved.judged] - truth[solved.judged])[frames][..., :2]
+    return (f"fist ({int(frames.sum())} frames): |err| MCP {error[..., 0].mean():.2f} PIP "
+            f"{error[..., 1].mean():.2f}, median sd MCP {np.median(sd[..., 0]):.2f} PIP "
+            f"{np.median(sd[..., 1]):.2f}, within ±2 sd {100 * np.mean(error <= 2 * sd):.0f} %")
 
 
 def table(title: str, names: list[str], data: dict[str, Cached], path: str,
@@ -223,16 +243,20 @@ def table(title: str, names: list[str], data: dict[str, Cached], path: str,
     scores = {n: score(data[n].truth, getattr(data[n], path), constants) for n in names}
     for n in names:
         print(row(n, scores[n]))
+        held = fist(data[n].truth, getattr(data[n], path), constants)
+        if held:
+            print(f"    {held}")
     print(row("pooled", pooled(list(scores.values()))))
     worst = min(names, key=lambda n: scores[n].within(2.0)[3])
     print(row(f"worst: {worst}", scores[worst]))
 
 
-GRID = dict(relative=[0.0, 0.005, 0.01, 0.02, 0.04],
+GRID = dict(relative=[0.01, 0.02, 0.04, 0.08, 0.12],
             absolute_ut=[0.0, 0.5, 1.0],
-            floor_deg=[0.5, 1.0, 2.0, 3.0],
+            floor_deg=[0.5, 1.0, 2.0],
             spread_scale=[1.0, 2.0],
-            motion_deg=[4.0, 8.0, 12.0, 16.0, 24.0])
+            motion_deg=[8.0, 16.0, 32.0, 64.0, np.inf],
+            anchored=[True, False])
 
 
 def choose(names: list[str], data: dict[str, Cached], path: str) -> None:

@@ -28,7 +28,15 @@ from estimator.solver.noise import estimate_noise
 from estimator.solver.result import UNJUDGED, FrameStatus
 from estimator.solver.sequence import Progress
 from estimator.timing import stage
-from estimator.uncertainty import OFFLINE, SdInputs, frames_sd, rigs_spread, sd_inputs
+from estimator.uncertainty import (
+    OFFLINE,
+    SdInputs,
+    frames_sd,
+    open_hand,
+    priors,
+    rigs_spread,
+    sd_inputs,
+)
 from estimator.uniform import complement, fit_field, smooth_field
 
 FloatArray = NDArray[np.float64]
@@ -84,8 +92,9 @@ def estimate_with_inputs(rig: Rig, rec: Recording, options: EstimateOptions,
                       result.states)
     judged, inputs = sd_inputs(
         model, states, mask, options.noise_ut or estimate_noise(y, mask), result.residual_ut,
-        options, uniform_basis(geom) if result.background == "estimated" else None,
-        rigs_spread([r[0].states for r in runs]))
+        priors(model, options), uniform_basis(geom) if result.background == "estimated" else None,
+        rigs_spread([r[0].states for r in runs]),
+        open_hand(model) if fit is not None and fit.sensor_background == "rest" else None)
     return result, judged, inputs
 
 

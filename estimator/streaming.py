@@ -55,7 +55,7 @@ from estimator.solver.result import FrameStatus
 from estimator.solver.rows import READING, residuals
 from estimator.solver.sequence import make_tracker
 from estimator.threads import serial
-from estimator.uncertainty import LIVE, SdInputs, sd_inputs
+from estimator.uncertainty import LIVE, SdInputs, open_hand, priors, sd_inputs
 
 FloatArray = NDArray[np.float64]
 #: Frames whose readings give the noise level when neither the caller nor the fit gives it
@@ -134,6 +134,10 @@ class StreamingEstimator:
         #: what the last frame's sd was made from (None when it failed): for choosing the
         #: constants on the same solves (bench/uncertainty.py)
         self.last_inputs: SdInputs | None = None
+        fitted = self._front.fit
+        self._sd_priors = priors(self._model, self._options)
+        self._open_ut = open_hand(self._model) if fitted is not None \
+            and fitted.sensor_background == "rest" else None
         self.lookback = LookBack(self._model, self._options.seeds(),
                                  self._options.pose_prior(self._model.n_fingers)) \
             if look_back else None
@@ -195,7 +199,8 @@ class StreamingEstimator:
         if not failed:
             _, self.last_inputs = sd_inputs(self._model, state.reshape(1, -1, 3),
                                             kinds == READING, self.noise_ut,
-                                            np.array([residual]), self._options)
+                                            np.array([residual]), self._sd_priors,
+                                            open_ut=self._open_ut)
             sd = self.last_inputs.sd(LIVE)[0]
         return LivePose(t, list(self.fingers), np.full_like(angles, np.nan) if failed else angles,
                         name, math.nan if failed else residual, bool(reseeded[0]) or swapped, sd)

@@ -32,6 +32,7 @@ and checked on others (bench/uncertainty.py; docs/notes/2026-12-24-uncertainty.m
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -62,7 +63,9 @@ class UncertaintyModel:
     neighbouring frames (a single frame of four fingers alone can leave one finger's flexion
     and a neighbour's nearly indistinguishable: at 0.5 µT noise the Gauss–Newton sd of a
     frame alone is tens of degrees on the example rig, while the smoothed track is within a
-    few); inf: none."""
+    few); inf: none. anchored: where the fit anchors the open hand on each sensor's rest
+    reading (several fingers), the calibration term is a share of the field's change from
+    the open hand rather than of the field itself: the fitted model is exact there."""
 
     relative: float
     absolute_ut: float
@@ -70,23 +73,25 @@ class UncertaintyModel:
     spread_scale: float = 1.0
     inflate: bool = True
     motion_deg: float = np.inf
+    anchored: bool = True
 
 
 #: offline (smoother, rig refined on the recording, median of rigs), chosen with
 #: `bench/uncertainty.py --variant glide --choose` on the chosen-on gloves (real4x8-1…4,
-#: real4-1, clinic4x8-1 and simulated 4/8, 4/4, 1/4): the least median sd (6.3°) among the
-#: candidates whose pooled ±2 sd coverage is 95–97 %. The calibration term is 2 % of each
-#: sensor's magnet field (a gain or joint-centre error of that size); 0.5 µT on every reading
-#: (what the iron calibration and quantisation leave; 0–1 µT changed the median sd by 0.05°);
-#: the smoother's motion prior as 8° per angle; the median's rigs' spread as it is (a factor of
-#: 2 changed nothing measurable: 4/4 gloves are few of the frames); a 2° floor
-OFFLINE = UncertaintyModel(relative=0.02, absolute_ut=0.5, floor_deg=2.0, spread_scale=1.0,
-                           motion_deg=8.0)
-#: live (causal filter, one rig, no look ahead): its errors are larger, and a filter carries
-#: less from neighbouring frames than a smoother: chosen the same way, the motion prior 16°
-#: (median sd 9.4°)
-LIVE = UncertaintyModel(relative=0.02, absolute_ut=0.5, floor_deg=2.0, spread_scale=1.0,
-                        motion_deg=16.0)
+#: real4-1, clinic4x8-1, simulated 4/8, 4/4 and 1/4): among the candidates whose pooled ±2 sd
+#: coverage is 95–97 %, the median sd is 3.50–3.55° for the first ten, and this one keeps the
+#: worst glove best covered (89 %). The calibration term: 12 % of the change of each sensor's
+#: magnet field from the open hand, where the fit anchors it (the gain, joint-centre and bone
+#: errors a gesture leaves show where the fingers are bent); 0.5 µT on every reading (what the
+#: iron calibration and quantisation leave; 0–1 µT moved the median sd by 0.02°); the
+#: smoother's motion prior as 16° per angle; twice the median's rigs' spread; a 0.5° floor
+OFFLINE = UncertaintyModel(relative=0.12, absolute_ut=0.5, floor_deg=0.5, spread_scale=2.0,
+                           motion_deg=16.0, anchored=True)
+#: live (causal filter, one rig, no look ahead), chosen the same way (median sd 3.95°, worst
+#: chosen-on glove 89 %): a filter carries less from neighbouring frames (motion prior 64°),
+#: and its errors follow the field itself rather than its change from the open hand (8 %)
+LIVE = UncertaintyModel(relative=0.08, absolute_ut=0.5, floor_deg=0.5, spread_scale=1.0,
+                        motion_deg=64.0, anchored=False)
 #: the pure noise-propagation model (no calibration term, no inflation, no floor): the
 #: Gauss–Newton covariance of the noise alone, for tests and comparison
 NOISE_ONLY = UncertaintyModel(relative=0.0, absolute_ut=0.0, floor_deg=0.0, inflate=False)
@@ -103,7 +108,10 @@ def prior_sd(options: EstimateOptions, n_fingers: int) -> FloatArray:
 
 def state_covariance(jac: FloatArray, usable: NDArray[np.bool_], field_ut: FloatArray,
                      noise_ut: FloatArray | float, residual_ut: FloatArray, prior: FloatArray,
-                     model: UncertaintyModel, nuisance: FloatArray | None = None) -> FloatArray:
+                     model: UncertaintyModel, nuisance: FloatArray | None = None,
+                     open_ut: FloatArray | None = None,
+                     soft: tuple[FloatArray, FloatArray, FloatArray] | None = None
+                     ) -> FloatArray:
     """The states' covariance (F, P, P) rad² per frame.
 
     jac (F, M, P): ∂ reading / ∂ state (µT/rad) at each frame's solution, M = 3N rows in
@@ -113,30 +121,42 @@ def state_covariance(jac: FloatArray, usable: NDArray[np.bool_], field_ut: Float
     residual_ut (F,): RMS residual per used reading (µT), NaN taken as no inflation; prior
     (P,) rad: σ of each state's prior (inf: none); nuisance (M, Q) or None: readings per unit
     of further unknowns solved along with the states (the uniform field,
-    estimator.model.uniform_basis), whose uncertainty is marginalised out.
+    estimator.model.uniform_basis), whose uncertainty is marginalised out; open_ut (M,) or
+    None: the magnets' readings at the open hand where the fit anchors them (the calibration
+    term is then a share of field_ut − open_ut, with model.anchored); soft: (states (F, P)
+    rad, lower (P,) rad, information (P,) 1/rad²) of the solver's one-sided prior below
+    straight, whose curvature counts where a state is below its lower end.
     """
     f, m, p = jac.shape
-    sigma = np.broadcast_to(np.asarray(noise_ut, dtype=float), (f,))
-    magnitude = np.linalg.norm(field_ut.reshape(f, m // 3, 3), axis=2)  # (F, N)
-    magnitude = np.repeat(magnitude, 3, axis=1)
+    sigma2 = np.broadcast_to(np.asarray(noise_ut, dtype=float), (f,)) ** 2
+    change = field_ut - open_ut if (open_ut is not None and model.anchored) else field_ut
+    squares = change.reshape(f, m // 3, 3) ** 2
+    magnitude2 = np.repeat(squares.sum(axis=2), 3, axis=1)  # (F, M): |b|² of each row's sensor
     q = 0 if nuisance is None else nuisance.shape[1]
-    n_used = usable.sum(axis=1)
     scale = np.ones(f)
     if model.inflate:
+        n_used = usable.sum(axis=1)
         dof = n_used - p - q
-        chi2 = n_used * np.nan_to_num(residual_ut, nan=0.0) ** 2 / sigma ** 2
+        r = np.where(np.isnan(residual_ut), 0.0, residual_ut)
+        chi2 = n_used * r * r / sigma2
         scale = np.where(dof > 0, np.maximum(1.0, chi2 / np.maximum(dof, 1)), 1.0)
-    variance = ((scale * sigma ** 2)[:, None] + (model.relative * magnitude) ** 2
+    variance = ((scale * sigma2)[:, None] + model.relative ** 2 * magnitude2
                 + model.absolute_ut ** 2)
     weight = np.where(usable, 1.0 / variance, 0.0)  # (F, M)
     full = jac if nuisance is None else np.concatenate(
         [jac, np.broadcast_to(nuisance, (f, m, q))], axis=2)
-    info = np.einsum("fmi,fm,fmj->fij", full, weight, full)
-    motion = np.radians(model.motion_deg)
-    precision = np.concatenate([np.where(np.isfinite(prior), 1.0 / prior ** 2, 0.0)
-                                + (1.0 / motion ** 2 if np.isfinite(motion) else 0.0),
-                                np.full(q, 1e-12)])  # a nuisance no reading sees is held
-    info[:, np.arange(p + q), np.arange(p + q)] += precision
+    info = np.matmul(full.transpose(0, 2, 1) * weight[:, None, :], full)  # Jᵀ V⁻¹ J
+    motion = math.radians(model.motion_deg)
+    precision = np.zeros(p + q)
+    finite = np.isfinite(prior)
+    precision[:p][finite] = 1.0 / prior[finite] ** 2
+    precision[:p] += 1.0 / motion ** 2 if math.isfinite(motion) else 0.0
+    precision[p:] = 1e-12  # a nuisance no reading sees is held
+    diagonal = info.reshape(f, -1)[:, ::p + q + 1]  # a view of each frame's diagonal
+    diagonal += precision
+    if soft is not None:
+        states, lower, information = soft
+        diagonal[:, :p] += np.where(states < lower, information, 0.0)
     cov: FloatArray = np.linalg.inv(info)[:, :p, :p]
     return cov
 
@@ -147,12 +167,15 @@ def angle_sd(cov: FloatArray, model: UncertaintyModel,
     from the states' covariance (F, 3K, 3K) rad², the alternative rigs' spread (F, K, 3) rad
     per state (None: one rig) and the model's floor."""
     f, p, _ = cov.shape
-    variance = np.degrees(np.sqrt(np.maximum(np.diagonal(cov, axis1=1, axis2=2), 0.0))) ** 2
-    variance = variance.reshape(f, p // 3, 3)
+    variance = np.maximum(np.diagonal(cov, axis1=1, axis2=2), 0.0).reshape(f, p // 3, 3)
+    variance = variance * np.degrees(1.0) ** 2
     if spread is not None:
         variance = variance + (model.spread_scale * np.degrees(np.nan_to_num(spread))) ** 2
     sd = np.sqrt(variance + model.floor_deg ** 2)
-    return np.stack([sd[..., 0], sd[..., 1], DIP_SHARE * sd[..., 1], sd[..., 2]], axis=-1)
+    out = np.empty((f, p // 3, 4))
+    out[..., [0, 1, 3]] = sd
+    out[..., 2] = DIP_SHARE * sd[..., 1]
+    return out
 
 
 def rigs_spread(states: Sequence[FloatArray]) -> FloatArray | None:
@@ -172,9 +195,10 @@ def rigs_spread(states: Sequence[FloatArray]) -> FloatArray | None:
 
 @dataclass(frozen=True)
 class SdInputs:
-    """What the sd of F solved frames is made from (state_covariance's arguments, spread
-    (F, K, 3) rad or None), kept apart from the constants so that bench/uncertainty.py can
-    try others on the same solves."""
+    """What the sd of F solved frames is made from (state_covariance's arguments: states
+    (F, P) rad, the soft prior's lower end and information (P,) or None, the open hand's
+    readings (M,) or None; spread (F, K, 3) rad or None), kept apart from the constants so
+    that bench/uncertainty.py can try others on the same solves."""
 
     jac: FloatArray
     usable: NDArray[np.bool_]
@@ -182,31 +206,62 @@ class SdInputs:
     noise_ut: FloatArray
     residual_ut: FloatArray
     prior: FloatArray
+    states: FloatArray
+    soft_lower: FloatArray | None = None
+    soft_info: FloatArray | None = None
+    open_ut: FloatArray | None = None
     nuisance: FloatArray | None = None
     spread: FloatArray | None = None
 
     def sd(self, constants: UncertaintyModel) -> FloatArray:
         """(F, K, 4) degrees, pose file order."""
+        soft = None if self.soft_lower is None or self.soft_info is None else (
+            self.states, self.soft_lower, self.soft_info)
         cov = state_covariance(self.jac, self.usable, self.field_ut, self.noise_ut,
-                               self.residual_ut, self.prior, constants, self.nuisance)
+                               self.residual_ut, self.prior, constants, self.nuisance,
+                               self.open_ut, soft)
         return angle_sd(cov, constants, self.spread)
 
 
+def open_hand(model: _core.Model) -> FloatArray:
+    """The model's readings (3N,) µT at the open hand (every state 0)."""
+    out: FloatArray = model.predict(np.zeros((1, 3 * model.n_fingers)))[0]
+    return out
+
+
+@dataclass(frozen=True)
+class Priors:
+    """What a model and options give every frame's SdInputs: prior_sd (P,) rad, and the
+    one-sided prior's lower end (P,) rad and information (P,) 1/rad², None when it has none."""
+
+    sd: FloatArray
+    soft_lower: FloatArray | None
+    soft_info: FloatArray | None
+
+
+def priors(model: _core.Model, options: EstimateOptions) -> Priors:
+    """The Priors of this model under these options (once per model: the live path)."""
+    lower, information = model.soft_lower()
+    has_soft = bool(np.any(information > 0))
+    return Priors(prior_sd(options, model.n_fingers), lower if has_soft else None,
+                  information if has_soft else None)
+
+
 def sd_inputs(model: _core.Model, states: FloatArray, usable: NDArray[np.bool_],
-              noise_ut: float, residual_ut: FloatArray, options: EstimateOptions,
-              nuisance: FloatArray | None = None,
-              spread: FloatArray | None = None) -> tuple[NDArray[np.bool_], SdInputs]:
+              noise_ut: float, residual_ut: FloatArray, fixed: Priors,
+              nuisance: FloatArray | None = None, spread: FloatArray | None = None,
+              open_ut: FloatArray | None = None) -> tuple[NDArray[np.bool_], SdInputs]:
     """The solved frames (F,) of states (F, K, 3) rad (NaN where failed) and their SdInputs:
     the model's Jacobian and predicted readings there, usable (F, 3N) the rows read, noise σ
-    (µT), residual_ut (F,) µT, the options' priors (prior_sd), nuisance and spread as
-    SdInputs has them."""
-    n, k, _ = states.shape
+    (µT), residual_ut (F,) µT, the priors (priors(model, options)); nuisance, spread and
+    open_ut (where the fit anchors the open hand: open_hand) as SdInputs has them."""
+    n = states.shape[0]
     flat = states.reshape(n, -1)
     solved = np.all(np.isfinite(flat), axis=1)
     x = np.ascontiguousarray(flat[solved])
     return solved, SdInputs(model.jacobians(x), usable[solved], model.predict(x),
                             np.full(x.shape[0], float(noise_ut)), residual_ut[solved],
-                            prior_sd(options, k), nuisance,
+                            fixed.sd, x, fixed.soft_lower, fixed.soft_info, open_ut, nuisance,
                             None if spread is None else spread[solved])
 
 

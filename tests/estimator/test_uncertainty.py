@@ -65,6 +65,33 @@ def test_the_calibration_term_adds_a_share_of_each_sensors_field() -> None:
         1.0 / np.sum(a ** 2 / v), rel=1e-12)
 
 
+def test_anchored_at_the_open_hand_the_term_is_a_share_of_the_fields_change() -> None:
+    a = np.array([3.0, -1.0, 2.0, 0.5, 4.0, 1.0])
+    field = np.array([30.0, 40.0, 0.0, 0.0, 0.0, 10.0])
+    open_ut = np.array([0.0, 40.0, 0.0, 0.0, 0.0, 4.0])  # changes of 30 and 6 µT
+    model = UncertaintyModel(relative=0.02, absolute_ut=0.0, floor_deg=0.0, inflate=False)
+    got = float(state_covariance(a.reshape(1, 6, 1), np.ones((1, 6), dtype=bool), field[None],
+                                 0.5, np.full(1, np.nan), NO_PRIOR, model,
+                                 open_ut=open_ut)[0, 0, 0])
+    v = 0.25 + (0.02 * np.array([30.0] * 3 + [6.0] * 3)) ** 2
+    assert got == pytest.approx(1.0 / np.sum(a ** 2 / v), rel=1e-12)
+    unanchored = replace(model, anchored=False)  # the field itself: a larger variance
+    assert float(state_covariance(a.reshape(1, 6, 1), np.ones((1, 6), dtype=bool), field[None],
+                                  0.5, np.full(1, np.nan), NO_PRIOR, unanchored,
+                                  open_ut=open_ut)[0, 0, 0]) > 1.01 * got
+
+
+def test_the_prior_below_straight_counts_only_below_it() -> None:
+    a = np.array([3.0, -1.0, 2.0])
+    jac = np.tile(a.reshape(1, 3, 1), (2, 1, 1))
+    states = np.array([[-0.1], [0.1]])  # one frame below straight, one above
+    soft = (states, np.zeros(1), np.array([50.0]))
+    cov = state_covariance(jac, np.ones((2, 3), dtype=bool), np.zeros((2, 3)), 0.5,
+                           np.full(2, np.nan), NO_PRIOR, NOISE_ONLY, soft=soft)
+    assert cov[:, 0, 0] == pytest.approx([1.0 / (np.sum(a ** 2) / 0.25 + 50.0),
+                                          0.25 / np.sum(a ** 2)], rel=1e-12)
+
+
 def test_a_misfit_inflates_the_noise_by_chi2_per_degree_of_freedom() -> None:
     jac = np.tile(np.eye(6)[:, :2], (3, 1, 1))  # 6 rows, 2 states, 4 degrees of freedom
     usable = np.ones((3, 6), dtype=bool)
