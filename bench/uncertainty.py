@@ -33,6 +33,7 @@ import sys
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -251,19 +252,21 @@ def table(title: str, names: list[str], data: dict[str, Cached], path: str,
     print(row(f"worst: {worst}", scores[worst]))
 
 
-GRID = dict(relative=[0.01, 0.02, 0.04, 0.08, 0.12],
-            absolute_ut=[0.0, 0.5, 1.0],
-            floor_deg=[0.5, 1.0, 2.0],
-            spread_scale=[1.0, 2.0],
-            motion_deg=[8.0, 16.0, 32.0, 64.0, np.inf],
-            anchored=[True, False])
+GRID: dict[str, list[Any]] = {
+    "relative": [0.01, 0.02, 0.04, 0.08, 0.12],
+    "absolute_ut": [0.0, 0.5, 1.0],
+    "floor_deg": [0.5, 1.0, 2.0],
+    "spread_scale": [1.0, 2.0],
+    "motion_deg": [8.0, 16.0, 32.0, 64.0, np.inf],
+    "anchored": [True, False],
+}
 
 
 def choose(names: list[str], data: dict[str, Cached], path: str) -> None:
     """The grid's candidates, pooled over the chosen-on gloves, best first."""
     found = []
     for values in itertools.product(*GRID.values()):
-        c = UncertaintyModel(**dict(zip(GRID, values, strict=True)))  # type: ignore[arg-type]
+        c = UncertaintyModel(**dict(zip(GRID, values, strict=True)))
         each = [score(data[n].truth, getattr(data[n], path), c) for n in names]
         all_ = pooled(each)
         found.append((all_.within(2.0)[3], float(np.median(all_.sd)),

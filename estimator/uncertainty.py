@@ -8,26 +8,27 @@ magnet). Such errors move the predicted field by roughly a fixed share of its si
 error by 2 %; a joint centre δr off, at distance r, by about 3 δr / r), so each reading is given
 an error variance
 
-    v_m = s² σ² + (relative · |b_n|)² + absolute²,
+    v_m = s² σ² + (relative · |Δb_n|)² + absolute²,
 
-with |b_n| the magnets' predicted field magnitude at row m's sensor, and s² the residual's
-inflation of the noise (χ² per degree of freedom, at least 1: a frame the model fits worse
-than the noise carries more error than the noise). The states' covariance is then the
-Gauss–Newton posterior under those variances with the priors the solver uses (the ab/adduction
-prior at its wide σ, and a flat prior over each angle's bounds so that a state the readings do
-not see is not given more certainty than its range):
+with |Δb_n| the magnets' predicted field at row m's sensor (where the fit anchors the open hand
+on each sensor's rest reading, its change from the open hand: the fitted model is exact
+there), and s² the residual's inflation of the noise (χ² per degree of freedom, at least 1).
+The states' covariance is then the Gauss–Newton posterior under those variances with the
+priors the solver uses (the ab/adduction pose prior, the one-sided prior below straight where
+a state is pushed against it, a flat prior over the bounds) and a Gaussian per angle standing
+for what the motion model carries from the neighbouring frames:
 
     C = (Jᵀ V⁻¹ J + P)⁻¹,        J = ∂ readings / ∂ state at the solution,
 
 and, where the uniform background field is estimated with the poses, J carries its three
-columns too and C is their marginal over the states (the field soaks up part of what the
-readings say). Offline, with a fit that has alternative rigs, the poses are the median of
-several rigs' estimates (estimator.consensus); how far they disagree is what the recordings
-could not decide, and their spread is added: sd² = diag C + (spread_scale · spread)² + floor².
-DIP is 2/3 of PIP, so its sd is 2/3 of PIP's.
+columns too and C is their marginal over the states. Offline, with a fit that has alternative
+rigs, the poses are the median of several rigs' estimates (estimator.consensus); how far they
+disagree is what the recordings could not decide, and their spread is added:
+sd² = diag C + (spread_scale · spread)² + floor². DIP is 2/3 of PIP, so its sd is 2/3 of PIP's.
 
-The constants (UncertaintyModel) were chosen on some of the shared gloves and simulated ones
-and checked on others (bench/uncertainty.py; docs/notes/2026-12-24-uncertainty.md).
+The constants (OFFLINE, LIVE) were chosen on some of the shared gloves and simulated ones and
+checked on the others (bench/uncertainty.py; docs/notes/2026-12-24-uncertainty.md, which also
+says where the sd is too wide, at a fist, and too narrow, in mid-flexion).
 """
 
 from __future__ import annotations
