@@ -18,6 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from estimator import _core
+
 FloatArray = NDArray[np.float64]
 #: a frame whose RMS residual per reading exceeds this many noise σ does not fit the model
 MISFIT_RATIO = 10.0
@@ -49,3 +51,15 @@ def misfit(residual_ut: FloatArray, noise_ut: float, magnet_field_ut: FloatArray
         if np.any(solved) else solved
     open_bad = float(np.mean(bad[far])) if np.any(far) else 1.0
     return Misfit(bad, "offsets" if open_bad >= 0.5 else "model", ratio)
+
+
+def magnet_field_rms(model: _core.Model, states: FloatArray, usable: NDArray[np.bool_]
+                     ) -> FloatArray:
+    """(F,) µT: the magnets' RMS field per usable reading at states (F, 3K) rad (NaN counts as
+    0), over usable (F, 3N): how close the magnets came (misfit's culprit, and what the field
+    model's own error scales with: estimator.disturbance)."""
+    flat = np.ascontiguousarray(np.nan_to_num(states, nan=0.0))
+    predicted = np.where(usable, model.predict(flat), 0.0)
+    used = np.maximum(usable.sum(axis=1), 1)
+    out: FloatArray = np.sqrt(np.sum(predicted ** 2, axis=1) / used)
+    return out

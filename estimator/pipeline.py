@@ -18,9 +18,10 @@ from estimator.calibration import refine as rig_refinement
 from estimator.calibration.gesture import FitCalibration
 from estimator.calibration.iron import IronCalibration
 from estimator.consensus import consensus
+from estimator.disturbance import disturbed_frames
 from estimator.frontend import BackgroundChoice, BackgroundMode, front_end
 from estimator.io.recording import Recording
-from estimator.misfit import misfit
+from estimator.misfit import Misfit, magnet_field_rms, misfit
 from estimator.model import Geometry, compiled_model, thesis_bounded, uniform_basis
 from estimator.rig import Rig
 from estimator.solver import EstimateOptions, EstimateResult, estimate_sequence
@@ -108,17 +109,24 @@ def _estimate_on(rig: Rig, rec: Recording, options: EstimateOptions, fingers: li
 
 def _judge_fit(result: EstimateResult, model: _core.Model, y: FloatArray,
                mask: NDArray[np.bool_], options: EstimateOptions) -> None:
-    """Set the result's misfit frames, their status MISFIT, and the culprit (estimator.misfit)."""
+    """Set the result's disturbed frames (status DISTURBED: estimator.disturbance, the live
+    detector's steps over the whole series), then its misfit frames among the others (status
+    MISFIT) and the culprit (estimator.misfit). A disturbance is a stretch the calibration is
+    not to blame for: its frames do not count towards the misfit judgement."""
     n = result.n_frames
     noise = options.noise_ut or estimate_noise(y, mask)
-    states = np.ascontiguousarray(np.nan_to_num(result.states.reshape(n, -1)))
-    predicted = np.where(mask, model.predict(states), 0.0)
-    used = np.maximum(mask.sum(axis=1), 1)
-    field = np.sqrt(np.sum(predicted ** 2, axis=1) / used)
-    field[result.status == FrameStatus.FAILED] = np.nan
-    found = misfit(result.residual_ut, noise, field)
-    result.status[found.frames & (result.status != FrameStatus.FAILED)] = FrameStatus.MISFIT
-    result.misfit = found.frames
+    field = magnet_field_rms(model, result.states.reshape(n, -1), mask)
+    solved = result.status != FrameStatus.FAILED
+    field[~solved] = np.nan
+    disturbed = disturbed_frames(result.t, result.residual_ut, noise, field) & solved
+    judged = ~disturbed
+    found = misfit(result.residual_ut[judged], noise, field[judged]) if judged.any() \
+        else Misfit(np.zeros(0, dtype=bool), "", 0.0)
+    frames = np.zeros(n, dtype=bool)
+    frames[judged] = found.frames
+    result.status[disturbed] = FrameStatus.DISTURBED
+    result.status[frames & solved] = FrameStatus.MISFIT
+    result.misfit = frames
     result.misfit_culprit = found.culprit
 
 

@@ -43,9 +43,11 @@ from numpy.typing import NDArray
 from estimator import _core
 from estimator.calibration.gesture import FitCalibration
 from estimator.calibration.iron import IronCalibration
+from estimator.disturbance import DisturbanceDetector, LiveMisfit
 from estimator.errors import InputError
 from estimator.frontend import BackgroundMode, LiveBackground, front_end
 from estimator.kinematics import full_angles
+from estimator.misfit import magnet_field_rms
 from estimator.model import Geometry
 from estimator.rig import Rig
 from estimator.solver.lookback import LookBack
@@ -72,6 +74,9 @@ DEFAULT_STEP_S = 0.02  # the frame interval assumed until two frames have come i
 #: to this much later.
 RESEED_COOLDOWN_S = 0.5
 RESEED_COOLDOWN_FRAMES = 25
+#: during a magnetic disturbance, a frame solved from fresh starts this often (s): the filter
+#: has bent the fingers to explain the steel, and must find the hand again once it goes
+DISTURBED_RESEED_S = 0.25
 _STATUS = {int(s): s.name.lower() for s in FrameStatus}
 
 
@@ -99,7 +104,9 @@ class StreamingEstimator:
     `raw`; a rig sensor the device lacks is not used, a device sensor the rig lacks is an
     error. Attributes: fingers (rig order), background and message (the mode used and why),
     noise_ut and noise_source (the σ the filter uses now, and where it came from), lookback
-    (its window and counters; None with look_back=False)."""
+    (its window and counters; None with look_back=False), disturbance (the magnetic
+    disturbance detector: its `active`, and `started` / `ended` on the frame just fed) and
+    misfit (the live misfit window: its `culprit`, '' while the calibration fits)."""
 
     def __init__(self, rig: Rig, sensor_ids: list[str], options: EstimateOptions | None = None,
                  *, iron: IronCalibration | None = None, fit: FitCalibration | None = None,
@@ -133,6 +140,9 @@ class StreamingEstimator:
         self.lookback = LookBack(self._model, self._options.seeds(),
                                  self._options.pose_prior(self._model.n_fingers)) \
             if look_back else None
+        self.disturbance = DisturbanceDetector()
+        self.misfit = LiveMisfit()
+        self._reseeded_at = -math.inf
 
     def _new_tracker(self) -> _core.Tracker:
         tracker = make_tracker(self._model, replace(self._options, noise_ut=self.noise_ut),
@@ -146,6 +156,8 @@ class StreamingEstimator:
         self._tracker = self._new_tracker()
         if self.lookback is not None:
             self.lookback.clear()
+        self.disturbance.reset()
+        self.misfit.clear()
         self._t_last = None
         if not self._noise_fixed:  # fourth differences must not span the gap
             self._noise_y.clear()
@@ -185,9 +197,31 @@ class StreamingEstimator:
                 residual = math.sqrt(float(np.sum(residuals(solver_y, predicted, kinds) ** 2))
                                      / max(int(n_valid[0]), 1))
                 state = looked
+        name = self._judge_disturbance(t, name, residual, state, frame.mask[0])
         angles = np.degrees(full_angles(state.reshape(-1, 3)))
         return LivePose(t, list(self.fingers), np.full_like(angles, np.nan) if failed else angles,
                         name, math.nan if failed else residual, bool(reseeded[0]) or swapped)
+
+    def _judge_disturbance(self, t: float, status: str, residual: float, state: FloatArray,
+                           usable: NDArray[np.bool_]) -> str:
+        """The frame's status after the disturbance detector and the live misfit window
+        (estimator.disturbance) have seen it: 'disturbed' while a disturbance lasts (a failed
+        frame stays failed). At its onset and every DISTURBED_RESEED_S during it, the next
+        frame is solved from fresh starts, so that when the steel goes the filter is not left
+        in the basin that explained it."""
+        failed = status == "failed"
+        field = math.nan if failed else float(
+            magnet_field_rms(self._model, state[None], usable[None])[0])
+        r = math.nan if failed else residual
+        disturbed = self.disturbance.update(t, r, self.noise_ut, field)
+        self.misfit.update(t, r, self.noise_ut, field, disturbed)
+        if disturbed and (self.disturbance.started
+                          or t - self._reseeded_at >= DISTURBED_RESEED_S):
+            self._tracker.initialised = False
+            if self.lookback is not None:
+                self.lookback.clear()
+            self._reseeded_at = t
+        return "disturbed" if disturbed and not failed else status
 
     def _validate(self, t: float, raw: FloatArray, quaternion: FloatArray | None
                   ) -> tuple[float, FloatArray, FloatArray | None]:

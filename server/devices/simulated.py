@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 from estimator.rig import FINGERS, Rig, Sensor, default_rig
 from estimator.simulate import SimulationOptions, make_motion, simulate
+from estimator.simulate.steel import steel_field
 from server.devices.base import Activity, DeviceStatus, RawFrame
 
 FloatArray = NDArray[np.float64]
@@ -103,10 +104,8 @@ class SimulatedGlove:
 
     def set_disturbance(self, magnitude_ut: float) -> None:
         """A steel table or a phone near the bracket: a different extra field at every sensor."""
-        rng = np.random.default_rng(self.options.seed + 1)
-        d = rng.normal(size=self._disturbance.shape)
-        scale = np.linspace(1.0, 0.3, d.shape[0])[:, None]
-        self._disturbance = magnitude_ut * scale * d / np.linalg.norm(d, axis=1, keepdims=True)
+        self._disturbance = steel_field(self._disturbance.shape[0], magnitude_ut,
+                                        self.options.seed + 1)
 
     def set_interference(self, noise_ut: float) -> None:
         """A phone or a motor near the bracket: extra noise (σ, µT) on every reading."""
