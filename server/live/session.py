@@ -7,6 +7,8 @@ a worker thread, stores its poses and fans them out (PoseEvents) to viewers.
 A slow estimator never blocks the reader: when it lags more than `max_lag` frames it skips the
 oldest (counted in `live_skipped`, announced to viewers); the final offline estimate covers
 every frame. A device drop sets the state `device_lost`; frames resume when it reconnects.
+A magnetic disturbance's start and end and the misfit warning go to viewers as events
+(server/live/alerts.py).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from numpy.typing import NDArray
 from estimator.errors import InputError
 from estimator.solver.result import STATUS_NAMES
 from server.devices.base import Device, DeviceStatus, RawFrame
+from server.live.alerts import LiveAlerts
 from server.live.events import Message, PoseEvent, PoseStatus
 from server.live.fanout import Hub
 from server.live.rate import RateMeter
@@ -72,6 +75,7 @@ class LiveRecording:
         self.poses_done = 0
         self.frames: list[RawFrame] | None = [] if keep_frames else None  # wizards read these
         self.rate = RateMeter()  # frames per second received lately (the device page shows it)
+        self.alerts = LiveAlerts()  # disturbance and misfit events (server/live/alerts.py)
         self._on_end = on_end
         self._frame_buf: list[FrameRow] = []
         self._stored = 0
@@ -134,6 +138,8 @@ class LiveRecording:
             try:
                 await asyncio.to_thread(self._flush, True, message)
             finally:
+                for event in self.alerts.at_stop():  # a disturbance ends with the session
+                    self.hub.publish(self.id, event)
                 self.hub.publish(self.id, {"event": state, "frames": self.received})
                 self.hub.close(state, recording_id=self.id)
                 self._stopped.set()
@@ -242,6 +248,9 @@ class LiveRecording:
             self._publish(PoseEvent(seq, float(pose.t), PoseStatus(pose.status),
                                     float(pose.residual_ut), fingers, _read_only(pose.angles_deg),
                                     None if sd is None else _read_only(sd)))
+            for event in self.alerts.after(pose.status, float(pose.t),
+                                           getattr(self.estimator, "misfit", None)):
+                self._publish(event)
 
     def _publish(self, message: Message) -> None:
         assert self._loop is not None

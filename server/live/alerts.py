@@ -1,0 +1,68 @@
+"""What a live session tells its viewers about the trust in its poses, beside the poses: a
+magnetic disturbance (its start and end, from the poses' status `disturbed`: estimator.
+disturbance) and the misfit warning (the calibration fits poorly over the last seconds:
+estimator.disturbance.LiveMisfit). docs/api.md §6 has the events."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from server.live.events import PoseStatus
+
+#: what the misfit warning says of its culprit (estimator.misfit), for the live page
+MISFIT_ADVICE = {
+    "offsets": "the readings are off already with the fingers open: the iron calibration or "
+               "the fit's rest background is likely wrong (another glove or day?), or steel "
+               "was near the hand from the start; redo the figure-eight or the environment "
+               "check",
+    "model": "the readings are off where the magnets come close: the fit or the hand "
+             "profile (bones, magnet) is likely wrong; redo the fitting gesture or check the "
+             "caliper entry",
+}
+
+
+@dataclass
+class LiveAlerts:
+    """Feed each live pose (`after`), then `at_stop`; each returns the events to publish."""
+
+    started: float | None = None  # t (s) of the running disturbance's first frame
+    culprit: str = ""  # the misfit warning standing ('' none)
+    last_t: float = 0.0
+
+    def after(self, status: str, t: float, misfit: Any = None) -> list[dict[str, Any]]:
+        """The events this pose brings: status and t (s) of the pose; misfit the estimator's
+        live misfit window (its culprit, ratio and share), or None when it has none."""
+        events: list[dict[str, Any]] = []
+        self.last_t = t
+        if status == PoseStatus.DISTURBED and self.started is None:
+            self.started = t
+            events.append({"event": "disturbance", "state": "start", "t": round(t, 4)})
+        elif status in (PoseStatus.CONVERGED, PoseStatus.BOUNDED) and self.started is not None:
+            events.append(self._end(t))
+        culprit = str(getattr(misfit, "culprit", "") or "")
+        if culprit != self.culprit:
+            self.culprit = culprit
+            if culprit:
+                ratio = float(getattr(misfit, "ratio", 0.0))
+                share = float(getattr(misfit, "share", 0.0))
+                events.append({"event": "misfit", "state": "start", "t": round(t, 4),
+                               "culprit": culprit, "ratio": round(ratio, 1),
+                               "message": f"the calibration fits poorly: {100 * share:.0f} % "
+                                          f"of the last seconds' frames are far above the "
+                                          f"noise (mean residual {ratio:.0f}× the noise); "
+                                          f"{MISFIT_ADVICE.get(culprit, '')}"})
+            else:
+                events.append({"event": "misfit", "state": "end", "t": round(t, 4)})
+        return events
+
+    def at_stop(self) -> list[dict[str, Any]]:
+        """A disturbance still running ends with the session (at its last pose)."""
+        return [self._end(self.last_t)] if self.started is not None else []
+
+    def _end(self, t: float) -> dict[str, Any]:
+        assert self.started is not None
+        event = {"event": "disturbance", "state": "end", "t": round(t, 4),
+                 "duration_s": round(t - self.started, 3)}
+        self.started = None
+        return event
