@@ -8,7 +8,7 @@ Each glove (the server's simulated glove with the therapy motion at 100 Hz, cali
 figure-eight and a fitting gesture; bench/pipeline.py scenarios; the shared gloves with the
 glide, as bench/live.py calibrates them) is fed to StreamingEstimator frame by frame, once as
 recorded and once per steel size with estimator.simulate.steel's field added over the middle
-fifth of the recording. Per run: the residual (median, p99, max, over the noise σ), the frames
+fifth of the recording, and per phone size with that much extra noise (σ, µT) there. Per run: the residual (median, p99, max, over the noise σ), the frames
 flagged disturbed outside the steel (false alarms), the onset latency (session seconds from
 the steel's arrival to the first disturbed frame), the end latency (from its removal to the
 first frame no longer disturbed), the share of the steel's frames flagged, and the largest
@@ -136,6 +136,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--seconds", type=float, default=30.0)
     parser.add_argument("--steel", type=float, nargs="*", default=[20.0, 50.0, 100.0])
+    parser.add_argument("--phone", type=float, nargs="*", default=[2.0, 5.0],
+                        help="extra noise σ (µT) over the same stretch: a phone")
     parser.add_argument("--samples", nargs="*", default=["harsh4x8-1", "clinic4x8-1",
                                                          "real4x8-1"])
     parser.add_argument("--no-samples", action="store_true")
@@ -168,6 +170,11 @@ def main() -> None:
             saved[f"{case.name}|{size:g}|r"] = r.residual / r.noise_ut
             saved[f"{case.name}|{size:g}|e"] = r.error_mcp
             saved[f"{case.name}|{size:g}|m"] = r.field_ut
+        for noise in args.phone:
+            inside = ((rec.t >= span[0]) & (rec.t < span[1]))[:, None, None]
+            rng = np.random.default_rng(7)
+            r = run(case, rec.raw + inside * rng.normal(0.0, noise, rec.raw.shape))
+            print(summary(f"phone {noise:g}", r, span, clean), flush=True)
     if args.save:
         np.savez(args.save, **saved)  # type: ignore[arg-type]
 
