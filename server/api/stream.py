@@ -82,7 +82,8 @@ async def stream(websocket: WebSocket, session_id: str, db: DatabaseDep, setting
         await websocket.close(code=4401, reason="the share link was revoked")
         return
     await websocket.send_json({"event": "subscribed", "state": live.state,
-                               "fingers": list(live.estimator.fingers) if live.estimator else []})
+                               "fingers": list(live.estimator.fingers) if live.estimator else [],
+                               **live.alerts.standing()})
 
     gone = asyncio.Event()
 

@@ -28,6 +28,7 @@ class LiveAlerts:
 
     started: float | None = None  # t (s) of the running disturbance's first frame
     culprit: str = ""  # the misfit warning standing ('' none)
+    misfit_event: dict[str, Any] | None = None  # and its start event (a new viewer gets it)
     last_t: float = 0.0
 
     def after(self, status: str, t: float, misfit: Any = None) -> list[dict[str, Any]]:
@@ -46,15 +47,24 @@ class LiveAlerts:
             if culprit:
                 ratio = float(getattr(misfit, "ratio", 0.0))
                 share = float(getattr(misfit, "share", 0.0))
-                events.append({"event": "misfit", "state": "start", "t": round(t, 4),
-                               "culprit": culprit, "ratio": round(ratio, 1),
-                               "message": f"the calibration fits poorly: {100 * share:.0f} % "
-                                          f"of the last seconds' frames are far above the "
-                                          f"noise (mean residual {ratio:.0f}× the noise); "
-                                          f"{MISFIT_ADVICE.get(culprit, '')}"})
+                self.misfit_event = {
+                    "event": "misfit", "state": "start", "t": round(t, 4), "culprit": culprit,
+                    "ratio": round(ratio, 1),
+                    "message": f"the calibration fits poorly: {100 * share:.0f} % of the last "
+                               f"seconds' frames are far above the noise (mean residual "
+                               f"{ratio:.0f}× the noise); {MISFIT_ADVICE.get(culprit, '')}"}
+                events.append(self.misfit_event)
             else:
+                self.misfit_event = None
                 events.append({"event": "misfit", "state": "end", "t": round(t, 4)})
         return events
+
+    def standing(self) -> dict[str, Any]:
+        """What a viewer that subscribes now is told: `disturbed_since` (t, s, of the running
+        disturbance's first frame, or None) and `misfit` (the standing warning's start event,
+        or None)."""
+        return {"disturbed_since": None if self.started is None else round(self.started, 4),
+                "misfit": self.misfit_event}
 
     def at_stop(self) -> list[dict[str, Any]]:
         """A disturbance still running ends with the session (at its last pose)."""

@@ -36,6 +36,9 @@ log = logging.getLogger("maghand.viewer")
 HOST = "127.0.0.1"  # never anything else: viser has no authentication
 SKIN, KNUCKLE = (224, 186, 160), (206, 160, 134)
 MAGNET, SENSOR = (50, 60, 200), (40, 160, 60)
+#: the palm's colour while the poses are disturbed (a magnetic disturbance), and its label
+DISTURBED = (231, 111, 81)
+DISTURBED_LABEL = "magnetic disturbance: these poses are not to be trusted"
 #: radii of the proximal, intermediate and distal segments (m)
 BONE_RADII = (0.0085, 0.0075, 0.0068)
 #: rotates a viser cylinder's own axis (z) onto its frame's +x: R_y(90°)
@@ -60,14 +63,25 @@ def _free_port(avoid: int = 0) -> int:
 
 @dataclass
 class HandScene:
-    """One client's hand: its joint frames by finger, in JOINT_NAMES order."""
+    """One client's hand: its joint frames by finger, in JOINT_NAMES order; its palm and the
+    label that say the poses are disturbed."""
 
     client: viser.ClientHandle
     joints: dict[str, list[viser.FrameHandle]] = field(default_factory=dict)
+    palm: viser.BoxHandle | None = None
+    warning: viser.LabelHandle | None = None
+    disturbed: bool = False
 
-    def show(self, fingers: dict[str, np.ndarray]) -> None:
-        """Set the joints of the fingers given as (4,) degrees θ_MCP, θ_PIP, θ_DIP, φ_MCP."""
+    def show(self, fingers: dict[str, np.ndarray], disturbed: bool = False) -> None:
+        """Set the joints of the fingers given as (4,) degrees θ_MCP, θ_PIP, θ_DIP, φ_MCP;
+        `disturbed`: the pose is (the palm turns DISTURBED and the label shows)."""
         with self.client.atomic():
+            if disturbed != self.disturbed:
+                self.disturbed = disturbed
+                if self.palm is not None:
+                    self.palm.color = DISTURBED if disturbed else SKIN
+                if self.warning is not None:
+                    self.warning.visible = disturbed
             for name, angles in fingers.items():
                 frames = self.joints.get(name)
                 if frames is None:
@@ -88,9 +102,12 @@ def build_scene(client: viser.ClientHandle, hand: HandGeometry) -> HandScene:
     sensors and the camera, for this one client."""
     scene = client.scene
     scene.set_up_direction("+z")
-    scene.add_box("/hand/palm", color=SKIN, dimensions=hand.palm_size,
-                  position=hand.palm_centre, opacity=0.9)
-    out = HandScene(client)
+    palm = scene.add_box("/hand/palm", color=SKIN, dimensions=hand.palm_size,
+                         position=hand.palm_centre, opacity=0.9)
+    x, y, z = hand.palm_centre
+    warning = scene.add_label("/hand/disturbance", DISTURBED_LABEL, position=(x, y, z + 0.04))
+    warning.visible = False
+    out = HandScene(client, palm=palm, warning=warning)
     for f in hand.fingers:
         parent, frames = f"/hand/{f.name}", []
         position: tuple[float, float, float] = f.mcp

@@ -20,7 +20,7 @@ from server.api.deps import DatabaseDep, ManagerDep, SettingsDep, ViewerDep
 from server.api.handshake import refuse, websocket_token
 from server.errors import Conflict, DomainError, Malformed
 from server.live.calibrated import load_inputs
-from server.live.events import PoseEvent
+from server.live.events import PoseEvent, PoseStatus
 from server.live.fanout import CLOSE, Subscriber
 from server.services.access import still_shared, watching
 from server.viewer.bridge import build_scene
@@ -154,8 +154,9 @@ async def _drive(client_future: asyncio.Future[viser.ClientHandle], hand: HandGe
         pose = next((m for m in reversed(messages) if isinstance(m, PoseEvent)), None)
         fingers = {} if pose is None else {
             f.name: a for f in hand.fingers if (a := pose.angles_of(f.name)) is not None}
-        if fingers:
-            scene.show(fingers)
+        if fingers:  # a misfit frame is disturbed on the 3D view too (as on the stream)
+            scene.show(fingers, pose is not None and pose.status in (PoseStatus.DISTURBED,
+                                                                     PoseStatus.MISFIT))
         if closing:
             return sub.closed_reason or "closed"
         await asyncio.sleep(MIN_INTERVAL)

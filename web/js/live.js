@@ -45,6 +45,34 @@ function shareCard(sessionId, err) {
   return h("section", { class: "card no-print" }, h("h2", {}, "Share with a colleague"), h("label", { class: "inline" }, "Link valid for ", expiry), make, out, list);
 }
 
+/** A magnetic disturbance (a banner while it lasts) and the misfit warning, from the stream's
+ *  `disturbance` and `misfit` events (docs/api.md §6); each start and end is logged in `log`. */
+function trustAlerts(log) {
+  const banner = h("div", { id: "disturbance", class: "banner", role: "alert", hidden: true });
+  const misfit = h("div", { id: "misfit-warning", class: "banner", role: "alert", hidden: true });
+  const note = (kind, text) => log.append(h("li", { "data-event": kind }, text));
+  const take = (msg) => {
+    if (msg.event === "disturbance" && msg.state === "start") {
+      banner.textContent = `Magnetic disturbance since ${fmt(msg.t)} s (steel, a phone or a magnet near the hand?): these poses are left out of the range of motion.`;
+      banner.hidden = false;
+      note("disturbance", `${fmt(msg.t)} s: magnetic disturbance`);
+    } else if (msg.event === "disturbance") {
+      banner.hidden = true;
+      note("disturbance-end", `${fmt(msg.t)} s: magnetic disturbance ended (${fmt(msg.duration_s)} s left out)`);
+    } else if (msg.event === "misfit" && msg.state !== "end") {
+      misfit.textContent = `Warning: ${msg.message}`;
+      misfit.dataset.culprit = msg.culprit || "";
+      misfit.hidden = false;
+      note("misfit", `${fmt(msg.t)} s: the calibration fits poorly`);
+    } else if (msg.event === "misfit") {
+      misfit.hidden = true;
+      note("misfit-end", `${fmt(msg.t)} s: the calibration fits again`);
+    } else return false;
+    return true;
+  };
+  return { banner, misfit, take };
+}
+
 export async function livePage(patientId, sessionId) {
   if (!sessionId) { await newSessionPage(patientId); return; }
   const err = errorBox();
@@ -56,8 +84,10 @@ export async function livePage(patientId, sessionId) {
   const events = h("ul", { id: "events" });
   const t0 = performance.now();
   const addMark = (t, label) => marks.append(h("li", { "data-mark": label }, `${fmt(t)} s: ${label}`));
+  const alerts = trustAlerts(events);
   const onEvent = (msg) => {
     if (msg.event === "mark") { addMark(msg.t, msg.label); return; }
+    if (alerts.take(msg)) return;
     if (msg.event === "subscribed" || msg.event === "closed") return;
     events.append(h("li", { "data-event": msg.event }, `${((performance.now() - t0) / 1000).toFixed(1)} s: ${msg.event.replace("_", " ")}`));
   };
@@ -84,7 +114,7 @@ export async function livePage(patientId, sessionId) {
   const controls = mayChange() && s.state !== STATE.STOPPED
     ? h("section", { class: "card" }, stop, " ", note, " ", mark, err) : h("p", { class: "muted" }, "Read-only: you may watch this session.");
   show(h("h1", {}, "Live session ", state), h("p", {}, h("a", { href: `#/patients/${s.patient_id}` }, "← the patient"), ` · device ${s.device_id}`),
-    controls,
+    alerts.banner, alerts.misfit, controls,
     h("div", { class: "row" }, h("section", { class: "card" }, h("h2", {}, "3D hand"),
       h("iframe", { class: "viewer", title: "3D hand", src: `/viewer/${sessionId}/?token=${encodeURIComponent(token())}` })),
     h("section", { class: "card" }, h("h2", {}, "Joint angles (°)"), plotsEl)),

@@ -35,6 +35,8 @@ export class LinePlot {
     Object.assign(this, { canvas, names, windowS, yMin, yMax, unit, title });
     this.data = names.map(() => []);
     this.marks = [];
+    this.spans = [];  // [t0, t1] stretches shaded as disturbed (magnetic disturbance)
+    this.open = false;
     this.pending = false;
     this.draw();
   }
@@ -54,6 +56,14 @@ export class LinePlot {
   /** A dashed vertical line at `t` with its label (an event mark). */
   mark(t, label) { this.marks.push([t, label]); this.redraw(); }
 
+  /** The sample at `t` is disturbed (`on`) or not: disturbed samples are shaded as one stretch. */
+  shade(t, on) {
+    if (on && this.open) this.spans[this.spans.length - 1][1] = t;
+    else if (on) this.spans.push([t, t]);
+    this.open = on;
+    while (this.spans.length && this.spans[0][1] < t - this.windowS) this.spans.shift();
+  }
+
   redraw() {
     if (!this.pending) { this.pending = true; requestAnimationFrame(() => { this.pending = false; this.draw(); }); }
   }
@@ -66,6 +76,11 @@ export class LinePlot {
     const t1 = this.last ?? this.windowS, t0 = t1 - this.windowS;
     const x = (t) => pad.l + (w - pad.l - pad.r) * (t - t0) / this.windowS;
     const y = (v) => pad.t + (h - pad.t - pad.b) * (1 - (Math.min(Math.max(v, this.yMin), this.yMax) - this.yMin) / (this.yMax - this.yMin));
+    for (const [a, b] of this.spans) {  // disturbed stretches, under the lines
+      if (b < t0 || a > t1) continue;
+      ctx.fillStyle = "rgba(231, 111, 81, 0.18)";
+      ctx.fillRect(x(Math.max(a, t0)), pad.t, Math.max(2, x(Math.min(b, t1)) - x(Math.max(a, t0))), h - pad.t - pad.b);
+    }
     ctx.font = "10px sans-serif";
     for (const [t, label] of this.marks) {
       if (t < t0 || t > t1) continue;
@@ -158,7 +173,10 @@ export class FingerPlots {
   }
   /** One docs/api.md stream message with `seq` and `fingers`. */
   push(msg) {
-    for (const [f, plot] of Object.entries(this.plots)) plot.push(msg.t, (msg.fingers || {})[f] || {});
+    for (const [f, plot] of Object.entries(this.plots)) {
+      plot.shade(msg.t, msg.status === "disturbed");
+      plot.push(msg.t, (msg.fingers || {})[f] || {});
+    }
   }
   mark(t, label) { for (const plot of Object.values(this.plots)) plot.mark(t, label); }
 }

@@ -24,8 +24,14 @@ export function follow(sessionId, tok, { plotsEl, stateEl, romEl, onEvent = () =
   ws.onmessage = (m) => {
     const msg = JSON.parse(m.data);
     if (msg.event === "mark") { if (plots) plots.mark(msg.t, msg.label); onEvent(msg); return; }
+    if (msg.event === "disturbance" || msg.event === "misfit") { onEvent(msg); return; }  // not a device state
     if (msg.event) {
-      if (msg.event === "subscribed") { plots = new FingerPlots(plotsEl, msg.fingers); setState(msg.state === STATE.DEVICE_LOST ? "device lost" : "live", msg.state === STATE.DEVICE_LOST ? "state-lost" : "state-live"); }
+      if (msg.event === "subscribed") {
+        plots = new FingerPlots(plotsEl, msg.fingers); setState(msg.state === STATE.DEVICE_LOST ? "device lost" : "live", msg.state === STATE.DEVICE_LOST ? "state-lost" : "state-live");
+        // joined while a disturbance or a misfit warning stands: as if its start had come
+        if (typeof msg.disturbed_since === "number") onEvent({ event: "disturbance", state: "start", t: msg.disturbed_since });
+        if (msg.misfit) onEvent(msg.misfit);
+      }
       else if (msg.event === STATE.DEVICE_LOST) setState("device lost", "state-lost");
       else if (msg.event === "device_resumed") setState("live", "state-live");
       else setState(msg.event.replace("_", " "), "muted");
@@ -37,7 +43,7 @@ export function follow(sessionId, tok, { plotsEl, stateEl, romEl, onEvent = () =
     plots.push(msg);
     handle.lastT = msg.t;
     if (typeof msg.seq === "number") shown = msg.seq;
-    for (const [f, a] of Object.entries(msg.fingers || {})) {
+    for (const [f, a] of Object.entries(msg.status === "disturbed" ? {} : msg.fingers || {})) {  // a disturbed pose is no range of motion
       rom[f] ??= {};
       for (const j of JOINTS) if (typeof a[j] === "number") {
         const r = (rom[f][j] ??= { min: a[j], max: a[j] });
