@@ -76,11 +76,14 @@ export class LinePlot {
     const t1 = this.last ?? this.windowS, t0 = t1 - this.windowS;
     const x = (t) => pad.l + (w - pad.l - pad.r) * (t - t0) / this.windowS;
     const y = (v) => pad.t + (h - pad.t - pad.b) * (1 - (Math.min(Math.max(v, this.yMin), this.yMax) - this.yMin) / (this.yMax - this.yMin));
+    let shaded = 0;
     for (const [a, b] of this.spans) {  // disturbed stretches, under the lines
       if (b < t0 || a > t1) continue;
+      shaded += 1;
       ctx.fillStyle = "rgba(231, 111, 81, 0.18)";
       ctx.fillRect(x(Math.max(a, t0)), pad.t, Math.max(2, x(Math.min(b, t1)) - x(Math.max(a, t0))), h - pad.t - pad.b);
     }
+    this.canvas.dataset.disturbed = String(shaded);  // stretches shaded in view (the tests read it)
     ctx.font = "10px sans-serif";
     for (const [t, label] of this.marks) {
       if (t < t0 || t > t1) continue;
