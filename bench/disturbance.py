@@ -1,18 +1,22 @@
 """Magnetic disturbance in a live session: the residuals of normal sessions and of sessions with
-steel near the bracket, and what the live detector (estimator.disturbance) makes of them.
+steel near the bracket or a phone, and what the live detector (estimator.disturbance) makes of
+them.
 
     .venv/bin/python bench/disturbance.py [--cases server 4/8-still ...] [--steel 20 50 100]
-                                           [--no-samples] [--save residuals.npz]
+                                           [--phone 2 5] [--no-samples] [--data ../shared/data]
+                                           [--save residuals.npz]
 
 Each glove (the server's simulated glove with the therapy motion at 100 Hz, calibrated from a
 figure-eight and a fitting gesture; bench/pipeline.py scenarios; the shared gloves with the
-glide, as bench/live.py calibrates them) is fed to StreamingEstimator frame by frame, once as
-recorded and once per steel size with estimator.simulate.steel's field added over the middle
-fifth of the recording, and per phone size with that much extra noise (σ, µT) there. Per run: the residual (median, p99, max, over the noise σ), the frames
-flagged disturbed outside the steel (false alarms), the onset latency (session seconds from
-the steel's arrival to the first disturbed frame), the end latency (from its removal to the
-first frame no longer disturbed), the share of the steel's frames flagged, and the largest
-MCP error in the second after the end (the filter's recovery).
+glide, as bench/live.py calibrates them) is fed to StreamingEstimator frame by frame: once as
+recorded, once per steel size with estimator.simulate.steel's field added over the middle
+fifth of the recording, and once per phone size with that much extra noise (σ, µT) there. Per
+run: the residual (median, p99, max, over the noise σ) outside the stretch and inside it, the
+frames flagged disturbed outside it (false alarms; the frames after it until the end is told
+are not counted), the onset latency (session seconds from the steel's arrival to the first
+disturbed frame), the share of its frames flagged, the end latency (from its removal to the
+first frame no longer disturbed), and the worst finger's MCP error inside, in the second after
+the end and 1–3 s after it, beside the same seconds without steel (the filter's recovery).
 """
 
 from __future__ import annotations

@@ -14,9 +14,12 @@ and that model error leave at the estimated pose,
 
 and against the session's own typical q of late (its baseline). A frame is disturbed
 
-- from the frame on which q has been above ONSET_Q and ONSET_OVER_BASELINE × the baseline
-  for ONSET_S (a sudden rise; no onset is judged before BASELINE_START_S of the session has
-  set the baseline, nor while the baseline is above MAX_BASELINE);
+- from the first frame of a run of frames above ONSET_Q and ONSET_OVER_BASELINE × the
+  baseline that lasts ONSET_S (a sudden rise; no onset is judged before BASELINE_START_S of
+  the session has set the baseline, nor while the baseline is above MAX_BASELINE). The
+  disturbance is declared (`started`, the viewers' event) once the run is ONSET_S long; the
+  run's frames are flagged from its first, and so is a shorter run (a frame that far off is
+  not to be trusted), which declares nothing;
 - until q has been below END_Q and END_OVER_BASELINE × the baseline at the onset for END_S.
   The baseline is frozen meanwhile, so steel kept beside the hand stays a disturbance however
   long it stays.
@@ -87,16 +90,25 @@ class Settings:
 @dataclass(frozen=True)
 class State:
     """What the detector carries from frame to frame: active (in a disturbance); since (s, the
-    start of the current run of frames past the threshold; NaN: none); baseline (q typical of
-    late) and learned (s of undisturbed session that set it); frozen (the baseline at the
-    onset); t (s, the last frame's; NaN before the first)."""
+    start of the current run of frames past the threshold; NaN: none); onset (s, the running
+    disturbance's first frame; NaN: none); baseline (q typical of late) and learned (s of
+    undisturbed session that set it); frozen (the baseline at the onset); t (s, the last
+    frame's; NaN before the first)."""
 
     active: bool = False
     since: float = math.nan
+    onset: float = math.nan
     baseline: float = 1.0
     learned: float = 0.0
     frozen: float = 1.0
     t: float = math.nan
+
+    @property
+    def flagged(self) -> bool:
+        """The frame just stepped is disturbed: in a disturbance, or in a rise past the
+        onset threshold not yet ONSET_S long (it may become one; a frame that far off is not
+        to be trusted either way)."""
+        return self.active or math.isfinite(self.since)
 
 
 def excess(residual_ut: FloatArray, noise_ut: float | FloatArray, field_ut: FloatArray,
@@ -119,13 +131,14 @@ def step(state: State, t: float, q: float, settings: Settings = Settings()) -> S
         low = q < max(settings.end_q, settings.end_over_baseline * state.frozen)
         since = (state.since if math.isfinite(state.since) else t) if low else math.nan
         if low and t - since >= settings.end_s - 1e-9:
-            return replace(state, active=False, since=math.nan, t=t)
+            return replace(state, active=False, since=math.nan, onset=math.nan, t=t)
         return replace(state, since=since, t=t)
     ready = state.learned >= settings.baseline_start_s and state.baseline <= settings.max_baseline
     high = ready and q > max(settings.onset_q, settings.onset_over_baseline * state.baseline)
     since = (state.since if math.isfinite(state.since) else t) if high else math.nan
     if high and t - since >= settings.onset_s - 1e-9:
-        return replace(state, active=True, since=math.nan, frozen=state.baseline, t=t)
+        return replace(state, active=True, since=math.nan, onset=since, frozen=state.baseline,
+                       t=t)
     if high:  # a rise not yet judged does not move the baseline
         return replace(state, since=since, t=t)
     learned = state.learned + dt
@@ -136,8 +149,9 @@ def step(state: State, t: float, q: float, settings: Settings = Settings()) -> S
 
 class DisturbanceDetector:
     """The live detector: `update(t, residual_ut, noise_ut, field_ut)` per frame → whether the
-    frame is disturbed; `started` / `ended` say whether that frame began one / was the first
-    after one."""
+    frame is disturbed (State.flagged); `active` whether a disturbance is on (declared after
+    ONSET_S), `onset` its first frame's t, and `started` / `ended` whether the frame just fed
+    declared one / was the first after one."""
 
     def __init__(self, settings: Settings = Settings()) -> None:
         self.settings = settings
@@ -149,6 +163,10 @@ class DisturbanceDetector:
     def active(self) -> bool:
         return self.state.active
 
+    @property
+    def onset(self) -> float:
+        return self.state.onset
+
     def update(self, t: float, residual_ut: float, noise_ut: float, field_ut: float) -> bool:
         was = self.state.active
         q = float(excess(np.array([residual_ut]), noise_ut, np.array([field_ut]),
@@ -156,7 +174,7 @@ class DisturbanceDetector:
         self.state = step(self.state, float(t), q, self.settings)
         self.started = self.state.active and not was
         self.ended = was and not self.state.active
-        return self.state.active
+        return self.state.flagged
 
     def reset(self) -> None:
         """After a device drop: a disturbance still on goes on (steel does not leave with the
@@ -177,7 +195,7 @@ def disturbed_frames(t: FloatArray, residual_ut: FloatArray, noise_ut: float,
     for i, (ti, qi) in enumerate(zip(np.asarray(t, dtype=float).tolist(), q.tolist(),
                                      strict=True)):
         state = step(state, ti, qi, settings)
-        out[i] = state.active
+        out[i] = state.flagged
     return out
 
 

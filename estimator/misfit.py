@@ -9,6 +9,11 @@ and names the likely culprit from where the misfit shows:
   that is the iron calibration or the fit's background;
 - only where the magnets come close: the field model is wrong, that is the fit or the rig
   (dimensions, magnet).
+
+A magnetic disturbance (steel brought near during a session: estimator.disturbance) is judged
+first and its frames are left out here: a residual that rises suddenly is the environment's,
+one that is high throughout is the calibration's. Live, the same judgement runs over the last
+seconds (estimator.disturbance.LiveMisfit) and warns the viewers.
 """
 
 from __future__ import annotations

@@ -112,9 +112,7 @@ def _judge_fit(result: EstimateResult, model: _core.Model, y: FloatArray,
     """Set the result's disturbed frames (status DISTURBED: estimator.disturbance, the live
     detector's steps over the whole series), then its misfit frames among the others (status
     MISFIT) and the culprit (estimator.misfit). A disturbance is a stretch the calibration is
-    not to blame for: its frames do not count towards the misfit judgement; the misfit frames
-    that run straight into it are its onset (the detector waits ONSET_S before it calls one)
-    and become DISTURBED too."""
+    not to blame for: its frames do not count towards the misfit judgement."""
     n = result.n_frames
     noise = options.noise_ut or estimate_noise(y, mask)
     field = magnet_field_rms(model, result.states.reshape(n, -1), mask)
@@ -127,11 +125,6 @@ def _judge_fit(result: EstimateResult, model: _core.Model, y: FloatArray,
     frames = np.zeros(n, dtype=bool)
     frames[judged] = found.frames
     frames &= solved
-    for start in np.flatnonzero(disturbed & ~np.concatenate([[False], disturbed[:-1]])):
-        onset = start
-        while onset > 0 and frames[onset - 1]:
-            onset -= 1
-        disturbed[onset:start], frames[onset:start] = True, False
     result.status[disturbed] = FrameStatus.DISTURBED
     result.status[frames] = FrameStatus.MISFIT
     result.misfit = frames

@@ -13,7 +13,10 @@ repair's causal half. With `look_back=False`, fed the frames of a recording, it 
 state carries over between calls), to rounding: a (1, 3) and an (F, 3) matrix product in the
 iron calibration round differently by 1e-14 µT, which the solver's stopping tests can carry
 to a few hundredths of a degree. One deliberate difference: after a re-seed attempt that
-found nothing, RESEED_COOLDOWN_S make no other attempt (latency; see there).
+found nothing, RESEED_COOLDOWN_S make no other attempt (latency; see there). Another: during a
+magnetic disturbance (estimator.disturbance: its frames are 'disturbed') the next frame is
+solved from fresh starts every DISTURBED_RESEED_S, so that the filter finds the hand again
+once the steel goes; the offline filter marks the same frames but does not re-seed.
 
 What it cannot do live: the RTS smoother and the repair's look ahead ('smoother' runs as
 'filter'), the background field estimated along with the poses over a recording
@@ -215,8 +218,8 @@ class StreamingEstimator:
         r = math.nan if failed else residual
         disturbed = self.disturbance.update(t, r, self.noise_ut, field)
         self.misfit.update(t, r, self.noise_ut, field, disturbed)
-        if disturbed and (self.disturbance.started
-                          or t - self._reseeded_at >= DISTURBED_RESEED_S):
+        if self.disturbance.active and (self.disturbance.started
+                                        or t - self._reseeded_at >= DISTURBED_RESEED_S):
             self._tracker.initialised = False
             if self.lookback is not None:
                 self.lookback.clear()

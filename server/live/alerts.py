@@ -1,14 +1,13 @@
 """What a live session tells its viewers about the trust in its poses, beside the poses: a
-magnetic disturbance (its start and end, from the poses' status `disturbed`: estimator.
-disturbance) and the misfit warning (the calibration fits poorly over the last seconds:
-estimator.disturbance.LiveMisfit). docs/api.md §6 has the events."""
+magnetic disturbance (its start and end, from the estimator's detector, estimator.disturbance;
+its poses are `disturbed`) and the misfit warning (the calibration fits poorly over the last
+seconds: estimator.disturbance.LiveMisfit). docs/api.md §6 has the events."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
-
-from server.live.events import PoseStatus
 
 #: what the misfit warning says of its culprit (estimator.misfit), for the live page
 MISFIT_ADVICE = {
@@ -31,15 +30,19 @@ class LiveAlerts:
     misfit_event: dict[str, Any] | None = None  # and its start event (a new viewer gets it)
     last_t: float = 0.0
 
-    def after(self, status: str, t: float, misfit: Any = None) -> list[dict[str, Any]]:
-        """The events this pose brings: status and t (s) of the pose; misfit the estimator's
-        live misfit window (its culprit, ratio and share), or None when it has none."""
+    def after(self, t: float, detector: Any, misfit: Any = None) -> list[dict[str, Any]]:
+        """The events the pose at t (s) brings: detector the estimator's disturbance detector
+        (estimator.disturbance.DisturbanceDetector: `active`, `onset`), misfit its live misfit
+        window (`culprit`, `ratio`, `share`); either None when the estimator has none."""
         events: list[dict[str, Any]] = []
         self.last_t = t
-        if status == PoseStatus.DISTURBED and self.started is None:
-            self.started = t
-            events.append({"event": "disturbance", "state": "start", "t": round(t, 4)})
-        elif status in (PoseStatus.CONVERGED, PoseStatus.BOUNDED) and self.started is not None:
+        active = bool(getattr(detector, "active", False))
+        if active and self.started is None:  # told from the disturbance's first frame
+            onset = float(getattr(detector, "onset", t))
+            self.started = onset if math.isfinite(onset) else t
+            events.append({"event": "disturbance", "state": "start",
+                           "t": round(self.started, 4)})
+        elif not active and self.started is not None:
             events.append(self._end(t))
         culprit = str(getattr(misfit, "culprit", "") or "")
         if culprit != self.culprit:

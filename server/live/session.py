@@ -248,7 +248,8 @@ class LiveRecording:
             self._publish(PoseEvent(seq, float(pose.t), PoseStatus(pose.status),
                                     float(pose.residual_ut), fingers, _read_only(pose.angles_deg),
                                     None if sd is None else _read_only(sd)))
-            for event in self.alerts.after(pose.status, float(pose.t),
+            for event in self.alerts.after(float(pose.t),
+                                           getattr(self.estimator, "disturbance", None),
                                            getattr(self.estimator, "misfit", None)):
                 self._publish(event)
 

@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 
 from estimator.disturbance import (
     BASELINE_START_S,
+    ONSET_S,
     LIVE_WARN_SHARE,
     WINDOW_MIN_S,
     DisturbanceDetector,
@@ -46,13 +47,15 @@ def with_step(t: FloatArray, residual: FloatArray, start: float, end: float, siz
 
 def live_flags(t: FloatArray, residual: FloatArray, field: FloatArray
                ) -> tuple[NDArray[np.bool_], list[float], list[float]]:
-    """The live detector fed frame by frame: flags and the t of its starts and ends."""
+    """The live detector fed frame by frame: flags, the onsets of the disturbances it declared
+    (checking each is declared ONSET_S after its onset) and the t of their ends."""
     detector = DisturbanceDetector()
     flags, starts, ends = [], [], []
     for ti, ri, mi in zip(t, residual, field, strict=True):
         flags.append(detector.update(float(ti), float(ri), SIGMA, float(mi)))
         if detector.started:
-            starts.append(float(ti))
+            assert float(ti) - detector.onset == pytest.approx(ONSET_S, abs=1.01 / RATE)
+            starts.append(detector.onset)
         if detector.ended:
             ends.append(float(ti))
     return np.array(flags), starts, ends
@@ -98,12 +101,15 @@ def test_no_onset_is_judged_before_the_baseline_is_set() -> None:
     assert not disturbed_frames(t, steel, SIGMA, field).any()
 
 
-def test_a_short_spike_is_not_a_disturbance() -> None:
-    """One frame far off (a glitch) is not steel: the onset needs ONSET_S."""
+def test_a_short_spike_is_flagged_but_is_no_disturbance() -> None:
+    """One frame far off (a glitch) is not steel (a disturbance needs ONSET_S), but it is not to
+    be trusted either: that frame alone is flagged."""
     t, residual, field = session()
     spike = residual.copy()
     spike[500] = 50 * SIGMA
-    assert not disturbed_frames(t, spike, SIGMA, field).any()
+    flags, starts, _ = live_flags(t, spike, field)
+    assert starts == [] and list(np.flatnonzero(flags)) == [500]
+    np.testing.assert_array_equal(flags, disturbed_frames(t, spike, SIGMA, field))
 
 
 def test_failed_frames_neither_start_nor_end_one() -> None:
@@ -162,3 +168,13 @@ def test_the_live_misfit_window_leaves_a_disturbance_out() -> None:
     for ti, ri, mi, di in zip(t, steel, field, flags, strict=True):
         window.update(float(ti), float(ri), SIGMA, float(mi), bool(di))
     assert flags.sum() > 400 and window.culprit == ""
+
+
+def test_steel_brought_near_slowly_is_flagged_before_it_is_there() -> None:
+    """Steel approaching over 2 s (to 10 σ): flagged once it is half way, not after."""
+    t, residual, field = session()
+    ramp = np.clip((t - 10.0) / 2.0, 0.0, 1.0) * (t < 16.0)
+    steel = np.hypot(residual, 10.0 * SIGMA * ramp)
+    _, starts, ends = live_flags(t, steel, field)
+    assert len(starts) == 1 and 10.0 < starts[0] < 11.5
+    assert len(ends) == 1 and 16.0 < ends[0] <= 16.5
