@@ -1,6 +1,7 @@
 """The live page in a real browser while steel is brought near the simulated glove: a banner
 says so while it lasts, its stretch is shaded on the plots, the live range of motion leaves it
-out, and its start and end are logged; no JavaScript error."""
+out, and its start and end are logged; a session without its calibrations shows the misfit
+warning; no JavaScript error."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from typing import Any
 
 import pytest
 
-from tests.server.flow import calibrated_patient, live_session
+from tests.server.flow import calibrated_patient, live_session, new_patient
 from tests.server.live_server import LiveServer
 from tests.web.browser import Errors, log_in, needs_chromium, shot, sync_api
 
@@ -64,5 +65,15 @@ def test_the_live_page_shows_a_disturbance(server: LiveServer, browser: Any) -> 
         "left out")
     assert float(rom.split("–")[0]) > -10.0, f"a hyperextension from the steel: {rom}"
     assert c.post(f"/api/sessions/{session_id}/stop").status_code == 200
+
+    # no calibration at all: the model fits nothing, the page says what to redo
+    uncalibrated = live_session(c, new_patient(c, "Uncalibrated Browser")["id"])
+    page.goto(f"{server.url}/#/live/{uncalibrated}")
+    warning = page.locator("#misfit-warning")
+    sync_api.expect(warning).to_be_visible()
+    sync_api.expect(warning).to_contain_text("the calibration fits poorly")
+    sync_api.expect(warning).to_have_attribute("data-culprit", "offsets")
+    sync_api.expect(page.locator("#disturbance")).to_be_hidden()
+    assert c.post(f"/api/sessions/{uncalibrated}/stop").status_code == 200
     errors.check()
     ctx.close()

@@ -17,7 +17,7 @@ from sqlalchemy.orm import Session
 
 from server.storage import models
 from server.storage.frames import load_poses, load_recording
-from tests.server.flow import calibrated_patient, database, live_session, wait_until
+from tests.server.flow import calibrated_patient, database, live_session, new_patient, wait_until
 from tests.server.in_process import AnyServer
 
 #: in process the glove runs five times real time at 50 frames a second: the live estimate
@@ -127,3 +127,20 @@ def test_a_normal_session_raises_no_disturbance(server: AnyServer,
     assert viewer.events("disturbance") == [] and viewer.events("misfit") == []
     assert "disturbed" not in stored.status and len(stored.status) > 200
     assert viewer.events("stopped")
+
+
+def test_a_session_without_its_calibrations_warns_of_a_misfit(server: AnyServer) -> None:
+    """No iron calibration and no fit: the readings carry the glove's hard iron, the model fits
+    nothing from the first frame; viewers get the misfit warning (culprit: the offsets), not a
+    disturbance."""
+    token = server.token()
+    with server.client(token) as c:
+        sid = live_session(c, new_patient(c, "Uncalibrated Example")["id"])
+        viewer = Viewer(server, sid, token)
+        wait_until(lambda: viewer.events("misfit"), timeout=60, every=0.05)
+        assert c.post(f"/api/sessions/{sid}/stop").status_code == 200
+        viewer.join()
+    warning = viewer.events("misfit")[0]
+    assert warning["state"] == "start" and warning["culprit"] == "offsets"
+    assert warning["ratio"] > 10 and "figure-eight" in warning["message"]
+    assert viewer.events("disturbance") == []
