@@ -109,7 +109,10 @@ class EstimateRead(BaseModel):
 
 
 class EstimateCreate(BaseModel):
-    model: Literal["cylinder", "dipole"] = "cylinder"
+    """A re-estimate: each field left out is the session's own (its live estimate's model, the
+    calibration it was recorded with); `iron_id` / `fit_id` given as null estimate without."""
+
+    model: Literal["cylinder", "dipole"] | None = None
     iron_id: str | None = None
     fit_id: str | None = None
     profile_id: str | None = None
@@ -132,6 +135,14 @@ class SessionRead(BaseModel):
     estimates: list[EstimateRead]
     poses: Literal["final", "live", "none"]
     message: str
+    notes: str = ""
+
+
+class SessionUpdate(BaseModel):
+    """What a clinician may change of a session: its notes (shown in the report)."""
+
+    model_config = ConfigDict(extra="forbid")
+    notes: str = Field(max_length=20_000)
 
 
 class ShareCreate(BaseModel):
