@@ -11,8 +11,8 @@ from numpy.typing import NDArray
 
 from estimator.disturbance import (
     BASELINE_START_S,
-    ONSET_S,
     LIVE_WARN_SHARE,
+    ONSET_S,
     WINDOW_MIN_S,
     DisturbanceDetector,
     LiveMisfit,

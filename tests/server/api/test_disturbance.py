@@ -1,7 +1,8 @@
 """Steel brought near the simulated glove mid-session: every viewer is told within 0.5 s of
 session time (`{"event": "disturbance", "state": "start"}`), the poses meanwhile are
 `disturbed`, the end is told after the steel is taken away, the stored live poses say the
-same; a normal session of the same length raises none. The steel's arrival and removal are
+same; the final estimate marks it and the report states it; a normal session of the same
+length raises none, and one without calibrations warns of a misfit. The steel's arrival and removal are
 read from the stored raw frames (the glove's own clock): the readings jump at every sensor."""
 
 from __future__ import annotations
@@ -87,12 +88,17 @@ def run(server: AnyServer, patient: dict[str, Any], steel: bool) -> dict[str, An
     engine.dispose()
     jump = np.linalg.norm(np.diff(raw.raw, axis=0), axis=2).min(axis=1)  # the least sensor's
     edges = raw.t[1:][jump > JUMP_UT]
-    return {"viewer": viewer, "edges": edges, "stored": stored}
+    return {"viewer": viewer, "edges": edges, "stored": stored, "id": sid}
 
 
-def test_viewers_are_told_of_steel_within_half_a_second(server: AnyServer,
-                                                        patient: dict[str, Any]) -> None:
-    done = run(server, patient, steel=True)
+@pytest.fixture(scope="module")
+def steel(server: AnyServer, patient: dict[str, Any]) -> dict[str, Any]:
+    """The session with steel near for about 2 s, stopped."""
+    return run(server, patient, steel=True)
+
+
+def test_viewers_are_told_of_steel_within_half_a_second(steel: dict[str, Any]) -> None:
+    done = steel
     viewer, edges = done["viewer"], done["edges"]
     assert len(edges) == 2, f"the steel's arrival and removal, not {edges}"
     arrived, removed = edges
@@ -117,6 +123,24 @@ def test_viewers_are_told_of_steel_within_half_a_second(server: AnyServer,
     t, status = stored.poses.t, np.array(stored.status)
     assert np.all(status[(t >= arrived + 0.5) & (t < removed)] == "disturbed")
     assert not np.any(status[(t < arrived) | (t >= removed + 1.0)] == "disturbed")
+
+
+def test_the_final_estimate_and_the_report_leave_the_steel_out(server: AnyServer,
+                                                               steel: dict[str, Any]) -> None:
+    """The offline re-estimate after stop marks the same stretch; the report states it."""
+    arrived, removed = steel["edges"]
+    with server.client(server.token()) as c:
+        wait_until(lambda: c.get(f"/api/sessions/{steel['id']}").json()["poses"] == "final",
+                   timeout=60, every=0.1)
+        r = c.get(f"/api/sessions/{steel['id']}/report")
+    assert r.status_code == 200, r.text
+    gone = r.json()["left_out"]
+    disturbed = [i for i in gone["intervals"] if i["kind"] == "disturbed"]
+    assert len(disturbed) == 1, gone
+    # the smoother runs both ways: the steel pulls the poses of a few frames before it too
+    assert arrived - 0.25 <= disturbed[0]["start"] <= arrived + 0.5
+    assert removed <= disturbed[0]["end"] <= removed + 1.0
+    assert "magnetic disturbance" in gone["text"]
 
 
 def test_a_normal_session_raises_no_disturbance(server: AnyServer,
