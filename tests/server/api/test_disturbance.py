@@ -2,8 +2,9 @@
 session time (`{"event": "disturbance", "state": "start"}`), the poses meanwhile are
 `disturbed`, the end is told after the steel is taken away, the stored live poses say the
 same; the final estimate marks it and the report states it; a normal session of the same
-length raises none, and one without calibrations warns of a misfit. The steel's arrival and removal are
-read from the stored raw frames (the glove's own clock): the readings jump at every sensor."""
+length raises none, and one without calibrations warns of a misfit. The steel's arrival and
+removal are read from the stored raw frames (the glove's own clock): the readings jump at
+every sensor."""
 
 from __future__ import annotations
 
