@@ -1,7 +1,7 @@
 """The live page in a real browser while steel is brought near the simulated glove: a banner
 says so while it lasts, its stretch is shaded on the plots, the live range of motion leaves it
-out, and its start and end are logged; a session without its calibrations shows the misfit
-warning; no JavaScript error."""
+out, and its start and end are logged; a share view opened meanwhile shows the banner too; a
+session without its calibrations shows the misfit warning; no JavaScript error."""
 
 from __future__ import annotations
 
@@ -57,9 +57,18 @@ def test_the_live_page_shows_a_disturbance(server: LiveServer, browser: Any) -> 
     # the filter bends the fingers to their bounds meanwhile: the live ROM does not take them
     rom = page.locator('[data-joint="index.mcp"]').text_content() or ""
     shot(page, "live-disturbance")
+    # a colleague who opens a share link meanwhile is told at once (the subscribed message)
+    share = c.post(f"/api/sessions/{session_id}/share", json={}).json()["url"]
+    viewer = ctx.new_page()
+    viewer_errors = Errors(viewer)
+    viewer.goto(share if share.startswith("http") else server.url + share)
+    sync_api.expect(viewer.locator("#disturbance")).to_be_visible()
+    sync_api.expect(viewer.locator("#disturbance")).to_contain_text("Magnetic disturbance")
 
     assert c.post("/api/devices/sim/simulate", json={"disturbance_uT": 0}).status_code == 204
     sync_api.expect(banner).to_be_hidden()
+    sync_api.expect(viewer.locator("#disturbance")).to_be_hidden()
+    viewer_errors.check()
     sync_api.expect(page.locator('#events [data-event="disturbance-end"]')).to_have_count(1)
     sync_api.expect(page.locator('#events [data-event="disturbance-end"]')).to_contain_text(
         "left out")

@@ -2,6 +2,7 @@
 // marks (stored with the session), share links (made, listed, revoked) and the device state.
 import { api, mayChange, token } from "./api.js";
 import { errorBox, fmt, h, onLeave, show, when } from "./dom.js";
+import { trustAlerts } from "./alerts.js";
 import { follow } from "./stream.js";
 import { STATE } from "./states.js";
 
@@ -43,34 +44,6 @@ function shareCard(sessionId, err) {
   } }, "Share a read-only link");
   refresh().catch((x) => { err.textContent = x.message; });
   return h("section", { class: "card no-print" }, h("h2", {}, "Share with a colleague"), h("label", { class: "inline" }, "Link valid for ", expiry), make, out, list);
-}
-
-/** A magnetic disturbance (a banner while it lasts) and the misfit warning, from the stream's
- *  `disturbance` and `misfit` events (docs/api.md §6); each start and end is logged in `log`. */
-function trustAlerts(log) {
-  const banner = h("div", { id: "disturbance", class: "banner", role: "alert", hidden: true });
-  const misfit = h("div", { id: "misfit-warning", class: "banner", role: "alert", hidden: true });
-  const note = (kind, text) => log.append(h("li", { "data-event": kind }, text));
-  const take = (msg) => {
-    if (msg.event === "disturbance" && msg.state === "start") {
-      banner.textContent = `Magnetic disturbance since ${fmt(msg.t)} s (steel, a phone or a magnet near the hand?): these poses are left out of the range of motion.`;
-      banner.hidden = false;
-      note("disturbance", `${fmt(msg.t)} s: magnetic disturbance`);
-    } else if (msg.event === "disturbance") {
-      banner.hidden = true;
-      note("disturbance-end", `${fmt(msg.t)} s: magnetic disturbance ended (${fmt(msg.duration_s)} s left out)`);
-    } else if (msg.event === "misfit" && msg.state !== "end") {
-      misfit.textContent = `Warning: ${msg.message}`;
-      misfit.dataset.culprit = msg.culprit || "";
-      misfit.hidden = false;
-      note("misfit", `${fmt(msg.t)} s: the calibration fits poorly`);
-    } else if (msg.event === "misfit") {
-      misfit.hidden = true;
-      note("misfit-end", `${fmt(msg.t)} s: the calibration fits again`);
-    } else return false;
-    return true;
-  };
-  return { banner, misfit, take };
 }
 
 export async function livePage(patientId, sessionId) {
