@@ -26,7 +26,7 @@ and against the session's own typical q of late (its baseline). A frame is distu
 
 A residual that is high from the start (a calibration from another glove, steel already
 there, a turned hand without an IMU) has no onset: its baseline is high, and it is the misfit
-warning's case (estimator.misfit; live over a window: `window_misfit`), not a disturbance.
+warning's case (estimator.misfit; live over a window: `LiveMisfit`), not a disturbance.
 
 `DisturbanceDetector` (live, one frame at a time) and `disturbed_frames` (a whole series: the
 offline estimate) run the same pure `step` over the frames and so give the same flags. The
@@ -47,8 +47,9 @@ from estimator.misfit import misfit
 
 FloatArray = NDArray[np.float64]
 
-#: the field model's relative error at a good calibration: the residual a fist leaves on the
-#: shared and simulated gloves is at most 1.3 % of the magnets' RMS field over σ = 0.5 µT
+#: the field model's relative error at a good calibration: where the residual of a normal
+#: session is above 3 σ (a fist) it is at most 0.64 % of the magnets' RMS field, on the
+#: simulated and the shared gloves; with 0.5 % their q stays at most 1.7
 MODEL_ERROR = 0.005
 #: onset: q above this ...
 ONSET_Q = 4.5
