@@ -9,6 +9,11 @@ and names the likely culprit from where the misfit shows:
   that is the iron calibration or the fit's background;
 - only where the magnets come close: the field model is wrong, that is the fit or the rig
   (dimensions, magnet).
+
+A magnetic disturbance (steel brought near during a session: estimator.disturbance) is judged
+first and its frames are left out here: a residual that rises suddenly is the environment's,
+one that is high throughout is the calibration's. Live, the same judgement runs over the last
+seconds (estimator.disturbance.LiveMisfit) and warns the viewers.
 """
 
 from __future__ import annotations
@@ -17,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+
+from estimator import _core
 
 FloatArray = NDArray[np.float64]
 #: a frame whose RMS residual per reading exceeds this many noise σ does not fit the model
@@ -49,3 +56,15 @@ def misfit(residual_ut: FloatArray, noise_ut: float, magnet_field_ut: FloatArray
         if np.any(solved) else solved
     open_bad = float(np.mean(bad[far])) if np.any(far) else 1.0
     return Misfit(bad, "offsets" if open_bad >= 0.5 else "model", ratio)
+
+
+def magnet_field_rms(model: _core.Model, states: FloatArray, usable: NDArray[np.bool_]
+                     ) -> FloatArray:
+    """(F,) µT: the magnets' RMS field per usable reading at states (F, 3K) rad (NaN counts as
+    0), over usable (F, 3N): how close the magnets came (misfit's culprit, and what the field
+    model's own error scales with: estimator.disturbance)."""
+    flat = np.ascontiguousarray(np.nan_to_num(states, nan=0.0))
+    predicted = np.where(usable, model.predict(flat), 0.0)
+    used = np.maximum(usable.sum(axis=1), 1)
+    out: FloatArray = np.sqrt(np.sum(predicted ** 2, axis=1) / used)
+    return out

@@ -1,5 +1,6 @@
 // The live session page: start, the 3D hand, live joint-angle plots, ROM so far, stop, event
 // marks (stored with the session), share links (made, listed, revoked) and the device state.
+import { trustAlerts } from "./alerts.js";
 import { api, mayChange, token } from "./api.js";
 import { deviceOption } from "./devices.js";
 import { errorBox, fmt, h, onLeave, show, when } from "./dom.js";
@@ -68,8 +69,10 @@ export async function livePage(patientId, sessionId) {
   // anything else (a resume) at the first pose after it.
   let untimed = [];
   const timeEvent = (li, name, t) => { li.dataset.t = String(t); li.textContent = `${fmt(t)} s: ${name}`; };
+  const alerts = trustAlerts(events);
   const onEvent = (msg) => {
     if (msg.event === "mark") { marks.add(msg.t, msg.label); return; }
+    if (alerts.take(msg)) return;
     if (msg.event === "subscribed" || msg.event === "closed") return;
     if (msg.event === STATE.STOPPED) forgetRunning(sessionId);
     const name = msg.event.replace("_", " "), li = h("li", { "data-event": msg.event }, `…: ${name}`);
@@ -105,7 +108,7 @@ export async function livePage(patientId, sessionId) {
   const controls = mayChange() && s.state !== STATE.STOPPED
     ? h("section", { class: "card" }, stop, " ", note, " ", mark, err) : h("p", { class: "muted" }, "Read-only: you may watch this session.");
   show(h("h1", {}, "Live session ", state), h("p", {}, h("a", { href: `#/patients/${s.patient_id}` }, "← the patient"), ` · device ${s.device_id}`),
-    controls,
+    alerts.banner, alerts.misfit, controls,
     h("div", { class: "row" }, h("section", { class: "card" }, h("h2", {}, "3D hand"), viewer, fullscreenButton(viewer)),
     h("section", { class: "card" }, h("h2", {}, "Joint angles (°)"), plotsEl)),
     h("section", { class: "card" }, h("h2", {}, "Range of motion so far"), romEl),

@@ -48,8 +48,14 @@ export function follow(sessionId, tok, { plotsEl, stateEl, romEl, onEvent = () =
     const msg = JSON.parse(m.data);
     if (msg.event) msg.lastT = handle.lastT;
     if (msg.event === "mark") { onEvent(msg); return; }  // the page's markList draws it (once)
+    if (msg.event === "disturbance" || msg.event === "misfit") { onEvent(msg); return; }  // not a device state
     if (msg.event) {
-      if (msg.event === "subscribed") { newPlots(msg.fingers); setState(msg.state === STATE.DEVICE_LOST ? "device lost" : "live", msg.state === STATE.DEVICE_LOST ? "state-lost" : "state-live"); }
+      if (msg.event === "subscribed") {
+        newPlots(msg.fingers); setState(msg.state === STATE.DEVICE_LOST ? "device lost" : "live", msg.state === STATE.DEVICE_LOST ? "state-lost" : "state-live");
+        // joined while a disturbance or a misfit warning stands: as if its start had come
+        if (typeof msg.disturbed_since === "number") onEvent({ event: "disturbance", state: "start", t: msg.disturbed_since });
+        if (msg.misfit) onEvent(msg.misfit);
+      }
       else if (msg.event === STATE.DEVICE_LOST) setState("device lost", "state-lost");
       else if (msg.event === "device_resumed") setState("live", "state-live");
       else setState(msg.event.replace("_", " "), "muted");
@@ -62,7 +68,7 @@ export function follow(sessionId, tok, { plotsEl, stateEl, romEl, onEvent = () =
     handle.lastT = msg.t;
     if (typeof msg.seq === "number") shown = msg.seq;
     onPose(msg);
-    for (const [f, a] of Object.entries(msg.fingers || {})) {
+    for (const [f, a] of Object.entries(msg.status === "disturbed" ? {} : msg.fingers || {})) {  // a disturbed pose is no range of motion
       rom[f] ??= {};
       for (const j of JOINTS) if (typeof a[j] === "number") {
         const r = (rom[f][j] ??= { min: a[j], max: a[j] });
