@@ -152,7 +152,9 @@ def test_clinic_day_in_the_browser(server: LiveServer, browser: Any) -> None:
     assert canvas_pixels(viewer, plot) != first
     shared_view = open_3d_view(viewer)
     assert drawn_pixels(hand_region(shared_view)) > 2000
-    assert viewer.locator("main").get_by_role("button").count() == 0
+    # nothing to change the session with: the only button enlarges the 3D view
+    buttons = viewer.locator("main").get_by_role("button")
+    assert [buttons.nth(i).inner_text() for i in range(buttons.count())] == ["Full screen"]
     assert viewer.evaluate("sessionStorage.length") == 0
     shot(viewer, "share-view")
     # the clinician revokes it: the viewer's page says so at once and keeps nothing live

@@ -30,30 +30,47 @@ function pending(session) {
  * estimate runs its progress; `onDone()` is called once it finishes (to show its poses).
  */
 export async function estimateCard(sessionId, rep, onDone) {
-  const session = (await api(`/api/sessions/${sessionId}`)).data;
+  let session = (await api(`/api/sessions/${sessionId}`)).data;
   const shown = session.estimates.find((e) => e.id === rep.estimate_id);
   const which = shown && shown.kind !== "live" ? `the ${NAME(shown)} (offline, every frame)` : "the live poses";
   const card = h("section", { class: "card", id: "estimate-status" },
     h("p", {}, "This report shows ", h("strong", { "data-poses": rep.poses }, which), ". ", h("span", { class: "muted", id: "frames-note" }, framesNote(session))));
+  let alive = true;
+  onLeave(() => { alive = false; });
   const job = pending(session);
-  if (!job) return card;
+  if (job) follow(sessionId, card, job, onDone, () => alive);
+  else if (rep.poses === "live" && session.state !== "running") {
+    // The report was read before an offline estimate finished, or was queued: follow it
+    // once it shows (for a short while; a server without final estimates queues none).
+    (async () => {
+      for (let i = 0; i < 15 && alive; i++) {
+        if (session.poses === "final") { alive = false; onDone(); return; }
+        const next = pending(session);
+        if (next) { follow(sessionId, card, next, onDone, () => alive); return; }
+        await sleep(POLL_MS);
+        try { session = (await api(`/api/sessions/${sessionId}`)).data; } catch { /* next turn */ }
+      }
+    })();
+  }
+  return card;
+}
+
+/** A progress bar in `card` for the offline estimate `job`, polled until it ends. */
+function follow(sessionId, card, job, onDone, alive) {
   const bar = h("progress", { id: "final-progress", max: "1", value: String(job.progress) });
   const label = h("span", { id: "final-progress-text" });
   const setLabel = (e) => { label.textContent = e.state === "queued" ? "queued" : `${fmt(100 * e.progress, 0)} %`; bar.value = e.progress; };
   setLabel(job);
   card.append(h("p", {}, `The ${NAME(job)} is being computed: `, bar, " ", label));
-  let alive = true;
-  onLeave(() => { alive = false; });
   (async () => {
-    while (alive) {
+    while (alive()) {
       await sleep(POLL_MS);
-      if (!alive) return;
+      if (!alive()) return;
       let e;
       try { e = (await api(`/api/sessions/${sessionId}/estimates/${job.id}`)).data; } catch { continue; }
-      if (e.state === "done") { alive = false; onDone(); return; }
+      if (e.state === "done") { onDone(); return; }
       if (e.state === "failed") { label.textContent = `failed: ${e.message}`; label.className = "error"; return; }
       setLabel(e);
     }
   })();
-  return card;
 }
