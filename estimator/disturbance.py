@@ -213,6 +213,27 @@ def spans(t: FloatArray, flags: NDArray[np.bool_]) -> list[tuple[float, float]]:
             for s, e in zip(starts, ends, strict=True)]
 
 
+#: offline, a disturbed stretch is widened by this much (s) on both sides: the smoother
+#: (estimator.solver, RTS) carries the steel's pull on the poses to the frames around it. On
+#: the server's glove with 100 µT of steel (tests/server/api/test_clinic_session.py) it read
+#: an MCP 8° past straight 0.01 s before the flagged onset, and with 0.5 s of widening still
+#: a PIP 6.7° past straight just before the widened stretch; 1 s leaves none. (Solving again
+#: with the disturbed readings left out would keep them from the smoother altogether.)
+SMOOTHER_REACH_S = 1.0
+
+
+def widened(t: FloatArray, flags: NDArray[np.bool_], reach_s: float = SMOOTHER_REACH_S
+            ) -> NDArray[np.bool_]:
+    """(F,) `flags` with every frame within reach_s (s) of a flagged one flagged too: t (F,) s,
+    not decreasing; flags (F,)."""
+    f = np.asarray(flags, dtype=bool)
+    out = f.copy()
+    times = np.asarray(t, dtype=float)
+    for start, end in spans(times, f):
+        out |= (times >= start - reach_s) & (times <= end + reach_s)
+    return out
+
+
 #: the live misfit warning: judged over the undisturbed frames of the last WINDOW_S ...
 WINDOW_S = 10.0
 #: ... once frames of at least this long are in (s), every JUDGE_S ...

@@ -18,7 +18,7 @@ from estimator.calibration import refine as rig_refinement
 from estimator.calibration.gesture import FitCalibration
 from estimator.calibration.iron import IronCalibration
 from estimator.consensus import consensus
-from estimator.disturbance import disturbed_frames
+from estimator.disturbance import disturbed_frames, widened
 from estimator.frontend import BackgroundChoice, BackgroundMode, front_end
 from estimator.io.recording import Recording
 from estimator.misfit import Misfit, magnet_field_rms, misfit
@@ -128,7 +128,8 @@ def _estimate_on(rig: Rig, rec: Recording, options: EstimateOptions, fingers: li
     refined = ""
     if refining and mode != "estimated":  # an estimated field was fitted with the old rig
         done = rig_refinement.refine_rig(geom, rec.t, y, mask, result, options, share,
-                                         (solver_y, kinds))
+                                         (solver_y, kinds),
+                                         exclude=_disturbed(result, model, y, mask, options)[0])
         result, refined = done.result, done.message
     elif refining and share is not None:
         share(rig_refinement.ROUNDS * n)  # the skipped rounds' share
@@ -138,18 +139,30 @@ def _estimate_on(rig: Rig, rec: Recording, options: EstimateOptions, fingers: li
     return result, model, y, mask, geom
 
 
-def _judge_fit(result: EstimateResult, model: _core.Model, y: FloatArray,
-               mask: NDArray[np.bool_], options: EstimateOptions) -> None:
-    """Set the result's disturbed frames (status DISTURBED: estimator.disturbance, the live
-    detector's steps over the whole series), then its misfit frames among the others (status
-    MISFIT) and the culprit (estimator.misfit). A disturbance is a stretch the calibration is
-    not to blame for: its frames do not count towards the misfit judgement."""
+def _disturbed(result: EstimateResult, model: _core.Model, y: FloatArray,
+               mask: NDArray[np.bool_], options: EstimateOptions
+               ) -> tuple[NDArray[np.bool_], FloatArray, float]:
+    """(F,) the solved frames estimator.disturbance flags in `result`; the magnets' RMS field
+    per reading at its poses (F,) µT (NaN where not solved); the noise σ (µT)."""
     n = result.n_frames
     noise = options.noise_ut or estimate_noise(y, mask)
     field = magnet_field_rms(model, result.states.reshape(n, -1), mask)
     solved = result.status != FrameStatus.FAILED
     field[~solved] = np.nan
-    disturbed = disturbed_frames(result.t, result.residual_ut, noise, field) & solved
+    return disturbed_frames(result.t, result.residual_ut, noise, field) & solved, field, noise
+
+
+def _judge_fit(result: EstimateResult, model: _core.Model, y: FloatArray,
+               mask: NDArray[np.bool_], options: EstimateOptions) -> None:
+    """Set the result's disturbed frames (status DISTURBED: estimator.disturbance, the live
+    detector's steps over the whole series, widened by the smoother's reach), then its misfit
+    frames among the others (status MISFIT) and the culprit (estimator.misfit). A disturbance
+    is a stretch the calibration is not to blame for: its frames do not count towards the
+    misfit judgement."""
+    n = result.n_frames
+    disturbed, field, noise = _disturbed(result, model, y, mask, options)
+    solved = result.status != FrameStatus.FAILED
+    disturbed = widened(result.t, disturbed) & solved  # the smoother's reach around it
     judged = ~disturbed
     found = misfit(result.residual_ut[judged], noise, field[judged]) if judged.any() \
         else Misfit(np.zeros(0, dtype=bool), "", 0.0)

@@ -55,16 +55,22 @@ def applies(geom: Geometry, fit: FitCalibration | None) -> bool:
 def refine_rig(geom: Geometry, t: FloatArray, y: FloatArray, mask: NDArray[np.bool_],
                first: EstimateResult, options: EstimateOptions,
                progress: Progress | None = None,
-               with_bounds: tuple[FloatArray, NDArray[np.uint8]] | None = None) -> Refined:
+               with_bounds: tuple[FloatArray, NDArray[np.uint8]] | None = None,
+               exclude: NDArray[np.bool_] | None = None) -> Refined:
     """Refine the rig on this recording and estimate it again, ROUNDS times.
 
     y (F, 3N) µT with the fit's rest-anchored background removed, mask (F, 3N); first: the
     estimate on the fitted rig; with_bounds: y and the solver's mask with the clipped axes as
     bounds (frontend.Measurements.for_solver) for the estimates (the bundle uses readings
-    only). Each round reports one pass over the frames to `progress`. With fewer than
-    MIN_FRAMES estimated frames the first estimate is kept (message empty)."""
+    only); exclude (F,) or None: frames the bundle must not learn from (a magnetic
+    disturbance: a rig bent to explain steel is wrong everywhere else). Each round reports
+    one pass over the frames to `progress`. With fewer than MIN_FRAMES estimated frames the
+    first estimate is kept (message empty)."""
     n, k = t.shape[0], geom.n_fingers
-    if int(np.sum(np.all(np.isfinite(first.states), axis=(1, 2)))) < MIN_FRAMES:
+    estimated = np.all(np.isfinite(first.states), axis=(1, 2))
+    if exclude is not None:
+        estimated &= ~exclude
+    if int(np.sum(estimated)) < MIN_FRAMES:
         if progress is not None:
             progress(ROUNDS * n)
         return Refined(first, "")
@@ -77,7 +83,9 @@ def refine_rig(geom: Geometry, t: FloatArray, y: FloatArray, mask: NDArray[np.bo
     noise = options.noise_ut or estimate_noise(y, mask)
     sd = np.radians(STATE_SD_DEG)
     priors = replace(default_priors(k), mcp_rad=sd, pip_rad=sd, abd_rad=sd)
-    used = np.unique(np.linspace(0, n - 1, min(n, FRAMES)).astype(int))
+    candidates = np.arange(n) if exclude is None else np.flatnonzero(~exclude)
+    used = candidates[np.unique(np.linspace(0, len(candidates) - 1,
+                                            min(len(candidates), FRAMES)).astype(int))]
     result, residuals = first, [float(np.nanmean(first.residual_ut))]
     for done in range(1, ROUNDS + 1):
         solved = np.all(np.isfinite(result.states[used]), axis=(1, 2))

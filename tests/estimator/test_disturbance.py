@@ -19,6 +19,7 @@ from estimator.disturbance import (
     disturbed_frames,
     excess,
     spans,
+    widened,
 )
 
 FloatArray = NDArray[np.float64]
@@ -178,3 +179,12 @@ def test_steel_brought_near_slowly_is_flagged_before_it_is_there() -> None:
     _, starts, ends = live_flags(t, steel, field)
     assert len(starts) == 1 and 10.0 < starts[0] < 11.5
     assert len(ends) == 1 and 16.0 < ends[0] <= 16.5
+
+
+def test_offline_stretches_are_widened_by_the_smoothers_reach() -> None:
+    t = np.arange(0.0, 10.0, 0.01)
+    flags = (t >= 4.0) & (t < 5.0)
+    wide = widened(t, flags, 0.5)
+    assert np.all(wide[(t >= 3.5) & (t <= 5.5)])
+    assert not np.any(wide[(t < 3.49) | (t > 5.51)])
+    assert not widened(t, np.zeros_like(flags), 0.5).any()

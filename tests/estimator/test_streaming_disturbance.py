@@ -14,6 +14,7 @@ from estimator.calibration.fit import calibrate_fit
 from estimator.calibration.gesture import FitCalibration
 from estimator.calibration.iron import IronCalibration
 from estimator.calibration.iron_fit import iron_from_figure8
+from estimator.disturbance import SMOOTHER_REACH_S
 from estimator.io.recording import Recording
 from estimator.pipeline import estimate_recording
 from estimator.rig import Rig
@@ -99,7 +100,10 @@ def test_the_offline_estimate_marks_the_same_stretch_and_blames_no_calibration(
     t = rec.t
     near = (t >= STEEL[0]) & (t < STEEL[1])
     assert disturbed[near].all()  # from its first frame: the onset the detector waited for
-    assert not disturbed[(t < STEEL[0]) | (t >= STEEL[1] + 1.0)].any()
+    # and the smoother's reach around it (estimator.disturbance.SMOOTHER_REACH_S)
+    assert disturbed[(t >= STEEL[0] - SMOOTHER_REACH_S + 0.02) & (t < STEEL[0])].all()
+    reach = SMOOTHER_REACH_S + 0.02
+    assert not disturbed[(t < STEEL[0] - reach) | (t >= STEEL[1] + reach + 0.5)].any()
     # 100 µT of steel is 58× the noise: without leaving its frames out of the misfit
     # judgement a third of the recording would blame the calibration
     assert np.nanmedian(result.residual_ut[near]) > 10 * 0.5

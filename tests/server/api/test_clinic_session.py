@@ -24,6 +24,7 @@ from typing import Any
 
 import pytest
 
+from estimator.disturbance import SMOOTHER_REACH_S
 from tests.server.flow import new_patient, take, wait_until
 from tests.server.live_server import LiveServer
 
@@ -85,6 +86,7 @@ def session(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]
             report = c.get(f"/api/sessions/{sid}/report").json()
             exports = {f: c.get(f"/api/sessions/{sid}/export", params={"format": f})
                        for f in ("json", "csv", "gaps")}
+        (server.data_dir / "report.json").write_text(json.dumps(report, indent=1))
         yield {"viewer": viewer, "report": report, "exports": exports}
     finally:
         server.stop()
@@ -118,9 +120,12 @@ def test_the_report_states_the_seconds_it_left_out(session: dict[str, Any]) -> N
     gone = session["report"]["left_out"]
     disturbed = [i for i in gone["intervals"] if i["kind"] == "disturbed"]
     assert len(disturbed) == 1, gone
-    assert STEEL[0] - 0.5 <= disturbed[0]["start"] <= STEEL[0] + 0.5
-    assert STEEL[1] <= disturbed[0]["end"] <= STEEL[1] + 1.0
-    assert re.search(r"magnetic disturbance at 00:1[12]–00:1[56]", gone["text"]), gone["text"]
+    # the steel comes when the viewer has seen STEEL[0] (the glove is up to 0.5 s ahead); the
+    # final estimate widens the stretch by the smoother's reach on both sides
+    early, late = SMOOTHER_REACH_S + 0.5, SMOOTHER_REACH_S + 1.0
+    assert STEEL[0] - early <= disturbed[0]["start"] <= STEEL[0] + 0.5
+    assert STEEL[1] <= disturbed[0]["end"] <= STEEL[1] + late
+    assert re.search(r"magnetic disturbance at 00:1[0-2]–00:1[5-7]", gone["text"]), gone["text"]
     assert any(i["kind"] == "missing" and DROP_AT_S <= i["start"] <= DROP_AT_S + 1.0
                for i in gone["intervals"]), gone
 
@@ -135,5 +140,6 @@ def test_the_exports_keep_the_gap_and_the_marks(session: dict[str, Any],
     statuses = {r["status"] for r in rows}
     assert {"disturbed", "lost"} <= statuses
     disturbed_t = [float(r["t"]) for r in rows if r["status"] == "disturbed"]
-    assert STEEL[0] - 0.5 <= min(disturbed_t) and max(disturbed_t) <= STEEL[1] + 1.0
+    reach = SMOOTHER_REACH_S + 1.0
+    assert STEEL[0] - reach <= min(disturbed_t) and max(disturbed_t) <= STEEL[1] + reach
     assert "lost" in session["exports"]["gaps"].text

@@ -17,6 +17,7 @@ import pytest
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from estimator.disturbance import SMOOTHER_REACH_S
 from server.storage import models
 from server.storage.frames import load_poses, load_recording
 from tests.server.flow import calibrated_patient, database, live_session, new_patient, wait_until
@@ -138,9 +139,10 @@ def test_the_final_estimate_and_the_report_leave_the_steel_out(server: AnyServer
     gone = r.json()["left_out"]
     disturbed = [i for i in gone["intervals"] if i["kind"] == "disturbed"]
     assert len(disturbed) == 1, gone
-    # the smoother runs both ways: the steel pulls the poses of a few frames before it too
-    assert arrived - 0.25 <= disturbed[0]["start"] <= arrived + 0.5
-    assert removed <= disturbed[0]["end"] <= removed + 1.0
+    # the smoother runs both ways: the steel pulls the poses of the frames around it too, and
+    # the final estimate leaves out SMOOTHER_REACH_S more on both sides
+    assert arrived - SMOOTHER_REACH_S - 0.25 <= disturbed[0]["start"] <= arrived + 0.5
+    assert removed <= disturbed[0]["end"] <= removed + SMOOTHER_REACH_S + 1.0
     assert "magnetic disturbance" in gone["text"]
 
 
