@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import threading
 import time
 from typing import Any
 
@@ -72,3 +74,27 @@ def expire_share(server: Any, share_id: str) -> None:
         conn.execute(text("UPDATE shares SET expires_at = :past WHERE id = :id"),
                      {"past": "2000-01-01 00:00:00+00:00", "id": share_id})
     engine.dispose()
+
+
+class Viewer:
+    """Every message of a session's stream, in a thread, until the server closes it."""
+
+    def __init__(self, server: Any, session_id: str, token: str) -> None:
+        self.messages: list[dict[str, Any]] = []
+        self._thread = threading.Thread(target=self._watch, args=(server, session_id, token))
+        self._thread.start()
+
+    def _watch(self, server: Any, session_id: str, token: str) -> None:
+        with server.connect(f"/api/sessions/{session_id}/stream?token={token}") as ws:
+            for message in ws:
+                self.messages.append(json.loads(message))
+
+    def last_t(self) -> float:
+        poses = [m for m in list(self.messages) if "seq" in m]
+        return float(poses[-1]["t"]) if poses else -1.0
+
+    def events(self, name: str) -> list[dict[str, Any]]:
+        return [m for m in self.messages if m.get("event") == name]
+
+    def join(self) -> None:
+        self._thread.join(30)

@@ -17,7 +17,6 @@ import csv
 import io
 import json
 import re
-import threading
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -25,7 +24,7 @@ from typing import Any
 import pytest
 
 from estimator.disturbance import SMOOTHER_REACH_S
-from tests.server.flow import new_patient, take, wait_until
+from tests.server.flow import Viewer, new_patient, take, wait_until
 from tests.server.live_server import LiveServer
 
 pytestmark = [pytest.mark.slow, pytest.mark.accuracy]
@@ -34,24 +33,6 @@ FIST = {"mcp": 80.0, "pip": 95.0}
 STEEL = (12.0, 15.0)  # s of session time: the third finger moves alone
 DROP_AT_S = 35.0  # during the spread
 END_S = 40.5  # one pass of the glove's 40 s therapy motion
-
-
-class Viewer:
-    """Every message of a session's stream, in a thread, until the server closes it."""
-
-    def __init__(self, server: LiveServer, session_id: str, token: str) -> None:
-        self.messages: list[dict[str, Any]] = []
-        self._thread = threading.Thread(target=self._watch, args=(server, session_id, token))
-        self._thread.start()
-
-    def _watch(self, server: LiveServer, session_id: str, token: str) -> None:
-        with server.connect(f"/api/sessions/{session_id}/stream?token={token}") as ws:
-            for text in ws:
-                self.messages.append(json.loads(text))
-
-    def t(self) -> float:
-        poses = [m for m in list(self.messages) if "seq" in m]
-        return float(poses[-1]["t"]) if poses else -1.0
 
 
 @pytest.fixture(scope="module")
@@ -69,18 +50,18 @@ def session(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]
             sid = r.json()["id"]
             viewer = Viewer(server, sid, token)
             sim = "/api/devices/sim/simulate"
-            wait_until(lambda: viewer.t() >= STEEL[0], every=0.02)
+            wait_until(lambda: viewer.last_t() >= STEEL[0], every=0.02)
             assert c.post(sim, json={"disturbance_uT": 100}).status_code == 204
-            wait_until(lambda: viewer.t() >= STEEL[1], every=0.02)
+            wait_until(lambda: viewer.last_t() >= STEEL[1], every=0.02)
             assert c.post(sim, json={"disturbance_uT": 0}).status_code == 204
-            wait_until(lambda: viewer.t() >= 22.0, every=0.05)
+            wait_until(lambda: viewer.last_t() >= 22.0, every=0.05)
             assert c.post(f"/api/sessions/{sid}/marks", json={"label": "fist"}).status_code == 201
-            wait_until(lambda: viewer.t() >= DROP_AT_S, every=0.02)
+            wait_until(lambda: viewer.last_t() >= DROP_AT_S, every=0.02)
             assert c.post(sim, json={"drop_s": 0.5}).status_code == 204  # 2 s of glove time
-            wait_until(lambda: viewer.t() >= END_S, every=0.05)
+            wait_until(lambda: viewer.last_t() >= END_S, every=0.05)
             assert c.post(f"/api/sessions/{sid}/marks", json={"label": "end"}).status_code == 201
             assert c.post(f"/api/sessions/{sid}/stop").status_code == 200
-            viewer._thread.join(30)
+            viewer.join()
             wait_until(lambda: c.get(f"/api/sessions/{sid}").json()["poses"] == "final",
                        timeout=600, every=1.0)
             report = c.get(f"/api/sessions/{sid}/report").json()

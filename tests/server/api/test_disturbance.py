@@ -8,8 +8,6 @@ every sensor."""
 
 from __future__ import annotations
 
-import json
-import threading
 from typing import Any
 
 import numpy as np
@@ -20,7 +18,14 @@ from sqlalchemy.orm import Session
 from estimator.disturbance import SMOOTHER_REACH_S
 from server.storage import models
 from server.storage.frames import load_poses, load_recording
-from tests.server.flow import calibrated_patient, database, live_session, new_patient, wait_until
+from tests.server.flow import (
+    Viewer,
+    calibrated_patient,
+    database,
+    live_session,
+    new_patient,
+    wait_until,
+)
 from tests.server.in_process import AnyServer
 
 #: in process the glove runs five times real time at 50 frames a second: the live estimate
@@ -29,30 +34,6 @@ IN_PROCESS_GLOVE = {"sim_speed": 5, "sim_rate_hz": 50}
 STEEL_UT = 100.0
 #: the least jump (µT) at every sensor between two frames that is steel, not the fingers
 JUMP_UT = 15.0
-
-
-class Viewer:
-    """Every message of a session's stream, in a thread, until the server closes it."""
-
-    def __init__(self, server: AnyServer, session_id: str, token: str) -> None:
-        self.messages: list[dict[str, Any]] = []
-        self._thread = threading.Thread(target=self._watch, args=(server, session_id, token))
-        self._thread.start()
-
-    def _watch(self, server: AnyServer, session_id: str, token: str) -> None:
-        with server.connect(f"/api/sessions/{session_id}/stream?token={token}") as ws:
-            for text in ws:
-                self.messages.append(json.loads(text))
-
-    def last_t(self) -> float:
-        poses = [m for m in list(self.messages) if "seq" in m]
-        return float(poses[-1]["t"]) if poses else -1.0
-
-    def events(self, name: str) -> list[dict[str, Any]]:
-        return [m for m in self.messages if m.get("event") == name]
-
-    def join(self) -> None:
-        self._thread.join(30)
 
 
 @pytest.fixture(scope="module")
