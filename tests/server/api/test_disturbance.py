@@ -89,14 +89,14 @@ def test_viewers_are_told_of_steel_within_half_a_second(steel: dict[str, Any]) -
     ends = [e for e in viewer.events("disturbance") if e["state"] == "end"]
     assert len(starts) == 1 and len(ends) == 1, viewer.events("disturbance")
     start, end = starts[0], ends[0]
-    assert arrived <= start["t"] <= arrived + 0.5
+    assert arrived - 1e-3 <= start["t"] <= arrived + 0.5  # t travels rounded to 0.1 ms
     assert removed < end["t"] <= removed + 1.0
     assert end["duration_s"] == pytest.approx(end["t"] - start["t"], abs=1e-3)
     # the poses the viewer got meanwhile are disturbed, and none outside
     poses = [m for m in viewer.messages if "seq" in m]
     inside = [p["status"] for p in poses if start["t"] <= p["t"] < end["t"]]
     assert inside and set(inside) == {"disturbed"}
-    outside = [p["status"] for p in poses if p["t"] < arrived or p["t"] >= end["t"]]
+    outside = [p["status"] for p in poses if p["t"] < arrived - 1e-3 or p["t"] >= end["t"]]
     assert outside and "disturbed" not in outside
     # the event came after the pose that started the disturbance, before the session ended
     order = [m.get("event", "pose") for m in viewer.messages]
@@ -105,7 +105,7 @@ def test_viewers_are_told_of_steel_within_half_a_second(steel: dict[str, Any]) -
     stored = done["stored"]
     t, status = stored.poses.t, np.array(stored.status)
     assert np.all(status[(t >= arrived + 0.5) & (t < removed)] == "disturbed")
-    assert not np.any(status[(t < arrived) | (t >= removed + 1.0)] == "disturbed")
+    assert not np.any(status[(t < arrived - 1e-3) | (t >= removed + 1.0)] == "disturbed")
 
 
 def test_the_final_estimate_and_the_report_leave_the_steel_out(server: AnyServer,
