@@ -78,8 +78,10 @@ def test_live_page_clock_plots_3d_view_devices_and_logout(server: LiveServer,
         mark = page.locator(f'#marks [data-mark="{LONG_MARK}"]')
         sync_api.expect(mark).to_have_count(1)
         assert float(mark.get_attribute("data-t") or 0) > t_resumed
-        # the plot has a time axis (the session's clock) and the mark's label is whole
-        page.wait_for_timeout(500)
+        # the plot has a time axis (the session's clock) and the mark's label is whole; the
+        # mark is timed on the glove's clock, and a busy browser's poses may lag it: the plot
+        # draws it once its poses reach the mark's time
+        sync_api.expect(plot).to_have_attribute("data-marks", re.compile(re.escape(LONG_MARK)))
         axis = plot.get_attribute("data-axis") or ""
         assert axis and all(label.endswith(" s") or ":" in label for label in axis.split(" ")), axis
         drawn = json.loads(plot.get_attribute("data-marks") or "[]")
