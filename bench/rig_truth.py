@@ -1,7 +1,7 @@
 """Is the fitted rig the true hand, and does its reported sd say how far off it is?
 
     .venv/bin/python bench/rig_truth.py [--gloves real4x8-5 sim:4/8-still:0 ...]
-        [--variant gesture glide] [--list]
+        [--variant gesture glide] [--list | --sensitivity]
 
 A glove is a folder of ../shared/data/gloves, whose truth.json holds the true rig and the
 magnet's mounting beyond the rig file, or a simulated one (`sim:SCENARIO:SEED`, the
@@ -21,7 +21,11 @@ one and with the caliper's:
   error is the rig's.
 
 The harsh gloves' magnet tilt (its direction is not in truth.json) and DIP ratio cannot be put
-into the true rig: their "true rig" error still carries them. --list prints every parameter.
+into the true rig: their "true rig" error still carries them. The pooled figures follow per
+kind of parameter (gain, MCP centres, bones, magnet offsets, sensor positions), for the
+chosen-on and the reported-on sets of bench/uncertainty.py. --list prints every parameter;
+--sensitivity instead prints, per glove, the error with the true rig and with each kind of
+parameter put back at its caliper value: what each kind's caliper error costs.
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import NDArray
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -52,6 +57,7 @@ AXES = "xyz"
 BONES = ("proximal", "middle", "distal")
 
 
+FloatArray = NDArray[np.float64]
 #: a fit that holds the rig where it is given and only anchors the open hand on the rest
 HOLD_RIG = Priors(gain=HELD, mcp_m=HELD, bone_m=HELD, magnet_m=HELD, sensor_m=0.0)
 
@@ -102,20 +108,39 @@ def true_values(caliper: Rig, truth: Rig) -> dict[str, float]:
     return out
 
 
+#: the parameters' kinds, by what their names end with or hold
+KINDS = {"gain": "gain", "_mcp_": "MCP centre", "_proximal_": "bone", "_middle_": "bone",
+         "_distal_": "bone", "_magnet_": "magnet offset", "_position_": "sensor position"}
+
+
+def kind(name: str) -> str:
+    return next(k for part, k in KINDS.items() if part in name)
+
+
 @dataclass(frozen=True)
 class Row:
+    """One fit against the truth: per parameter (names) the fitted value's distance from the
+    truth in reported sd (z), the caliper's in prior sd (caliper_z) and whether the fit moved
+    it closer (moved); the test's offline error with the fit and with the true rig."""
+
     glove: str
     variant: str
     error_fit: float
     error_true_rig: float
-    posterior: float
-    prior: float
-    moved: float
-    worst: str
-    z: list[float]  # (fitted − true) / reported sd, per parameter
+    names: list[str]
+    z: FloatArray
+    caliper_z: FloatArray
+    moved: NDArray[np.bool_]
+
+    def share(self, which: NDArray[np.bool_] | None = None) -> tuple[float, float, float]:
+        """(fitted within ±2 reported sd, caliper within ±2 prior sd, moved closer) shares."""
+        keep = np.ones(len(self.names), bool) if which is None else which
+        return (float(np.mean(np.abs(self.z[keep]) <= 2.0)),
+                float(np.mean(np.abs(self.caliper_z[keep]) <= 2.0)),
+                float(np.mean(self.moved[keep])))
 
 
-def mean_error(angles: np.ndarray, truth: np.ndarray) -> float:
+def mean_error(angles: FloatArray, truth: FloatArray) -> float:
     return float(np.nanmean(np.abs(angles - truth)[:, :, [0, 1, 3]]))
 
 
@@ -127,7 +152,7 @@ def compare(name: str, variant: str, listing: bool) -> Row:
     truth = true_values(glove.rig, real)
     reported = glove.fit.extra["identifiability"]
     z: list[float] = []
-    inside_prior: list[bool] = []
+    caliper_z: list[float] = []
     moved: list[bool] = []
     names: list[str] = []
     for key, entry in reported.items():
@@ -136,7 +161,7 @@ def compare(name: str, variant: str, listing: bool) -> Row:
         value = float(entry["value"])
         caliper = 1.0 if key == "gain" else 0.0
         z.append((value - truth[key]) / max(float(entry["sd"]), 1e-9))
-        inside_prior.append(abs(caliper - truth[key]) <= 2.0 * float(entry["prior_sd"]))
+        caliper_z.append((caliper - truth[key]) / float(entry["prior_sd"]))
         moved.append(abs(value - truth[key]) < abs(caliper - truth[key]))
         names.append(key)
         if listing:
@@ -146,30 +171,62 @@ def compare(name: str, variant: str, listing: bool) -> Row:
     fitted = estimate_recording(glove.rig, glove.test, options, iron=glove.iron, fit=glove.fit)
     exact = estimate_recording(real, glove.test, options, iron=glove.iron,
                                fit=exact_fit(name, real, glove.iron))
-    worst = int(np.argmax(np.abs(z)))
     return Row(name, variant, mean_error(fitted.poses().angles, glove.truth),
-               mean_error(exact.poses().angles, glove.truth),
-               float(np.mean(np.abs(z) <= 2.0)), float(np.mean(inside_prior)),
-               float(np.mean(moved)), f"{names[worst]} z {z[worst]:+.1f}", z)
+               mean_error(exact.poses().angles, glove.truth), names, np.array(z),
+               np.array(caliper_z), np.array(moved))
 
 
 def show(row: Row) -> None:
+    worst = int(np.argmax(np.abs(row.z)))
+    posterior, prior, moved = row.share()
     print(f"{row.glove:16s} {row.variant:8s} {row.error_fit:6.2f}° {row.error_true_rig:6.2f}°"
-          f"  {100 * row.posterior:5.1f} %  {100 * row.prior:5.1f} %  {100 * row.moved:5.1f} %"
-          f"  {row.worst}", flush=True)
+          f"  {100 * posterior:5.1f} %  {100 * prior:5.1f} %  {100 * moved:5.1f} %"
+          f"  {row.names[worst]} z {row.z[worst]:+.1f}", flush=True)
 
 
 def summary(title: str, rows: list[Row]) -> None:
+    """Pooled over the rows: errors, then per kind of parameter the three shares and the
+    median |z|."""
     if not rows:
         return
-    z = np.concatenate([r.z for r in rows])
     errors = [r.error_fit for r in rows]
     print(f"{title}: {len(rows)} fits, error mean {np.mean(errors):.2f}° worst "
-          f"{np.max(errors):.2f}°, true rig {np.mean([r.error_true_rig for r in rows]):.2f}°; "
-          f"parameters within ±2 reported sd {100 * np.mean(np.abs(z) <= 2):.1f} % "
-          f"(median |z| {np.median(np.abs(z)):.1f}), caliper within ±2 prior sd "
-          f"{100 * np.mean([r.prior for r in rows]):.1f} %, moved closer "
-          f"{100 * np.mean([r.moved for r in rows]):.1f} %")
+          f"{np.max(errors):.2f}°, with the true rig {np.mean([r.error_true_rig for r in rows]):.2f}°")
+    for k in ["all", *dict.fromkeys(KINDS.values())]:
+        z = np.concatenate([r.z[[k in ("all", kind(n)) for n in r.names]] for r in rows])
+        cz = np.concatenate([r.caliper_z[[k in ("all", kind(n)) for n in r.names]] for r in rows])
+        mv = np.concatenate([r.moved[[k in ("all", kind(n)) for n in r.names]] for r in rows])
+        if z.size:
+            print(f"    {k:16s} {z.size:4d}: within ±2 reported sd {100 * np.mean(np.abs(z) <= 2):5.1f} %"
+                  f" (median |z| {np.median(np.abs(z)):4.1f}), caliper within ±2 prior sd "
+                  f"{100 * np.mean(np.abs(cz) <= 2):5.1f} % (median {np.median(np.abs(cz)):4.1f}),"
+                  f" moved closer {100 * np.mean(mv):5.1f} %")
+
+
+def caliper_in(real: Rig, caliper: Rig, which: str) -> Rig:
+    """The true rig with one kind of parameter (KINDS' values) back at the caliper's."""
+    if which == "gain":
+        return replace(real, magnet=replace(real.magnet, remanence=caliper.magnet.remanence))
+    if which == "sensor position":
+        at = {s.id: s.position for s in caliper.sensors}
+        return replace(real, sensors=tuple(replace(s, position=at[s.id]) for s in real.sensors))
+    field = {"MCP centre": "mcp", "bone": "bones", "magnet offset": "magnet_offset"}[which]
+    return replace(real, fingers={f: replace(finger, **{field: getattr(caliper.fingers[f], field)})
+                                  for f, finger in real.fingers.items()})
+
+
+def sensitivity(name: str) -> None:
+    """The test's offline error with the true rig, and with each kind of parameter back at
+    the caliper's (held through the gesture fit): what each kind's caliper error costs."""
+    glove = load_glove(name, False)
+    real = true_rig(name)
+    errors = {}
+    for which in ["none", *dict.fromkeys(KINDS.values())]:
+        rig = real if which == "none" else caliper_in(real, glove.rig, which)
+        result = estimate_recording(rig, glove.test, EstimateOptions(), iron=glove.iron,
+                                    fit=exact_fit(name, rig, glove.iron))
+        errors[which] = mean_error(result.poses().angles, glove.truth)
+    print(f"{name:16s} " + "  ".join(f"{k}: {v:.2f}°" for k, v in errors.items()), flush=True)
 
 
 def main() -> None:
@@ -179,9 +236,18 @@ def main() -> None:
     parser.add_argument("--variant", nargs="+", default=["gesture", "glide"],
                         choices=["gesture", "glide"])
     parser.add_argument("--list", action="store_true", help="print every parameter")
+    parser.add_argument("--sensitivity", action="store_true",
+                        help="the error with the true rig and each kind back at the caliper's")
     args = parser.parse_args()
     names = [n for n in args.gloves or CHOSEN_ON + REPORTED_ON
              if n.startswith("sim:") or (GLOVES / n).is_dir()]
+    if args.sensitivity:
+        for name in names:
+            try:
+                sensitivity(name)
+            except InputError as error:
+                print(f"{name:16s} not calibrated: {error}", flush=True)
+        return
     print(f"{'glove':16s} {'variant':8s} {'error':>7s} {'true rig':>8s}  {'±2 sd':>7s}"
           f"  {'prior':>7s}  {'moved':>7s}  worst parameter")
     rows: list[Row] = []

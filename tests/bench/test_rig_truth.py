@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from bench.pipeline import make_takes, scenario
-from bench.rig_truth import true_rig, true_values
-from estimator.rig import default_rig
+from bench.rig_truth import KINDS, caliper_in, kind, true_rig, true_values
+from estimator.rig import Rig, default_rig
 
 
 def test_a_rig_against_itself_is_the_caliper_value_everywhere() -> None:
@@ -20,11 +20,11 @@ def test_a_rig_against_itself_is_the_caliper_value_everywhere() -> None:
     assert values and all(v == 0.0 for v in values.values())
 
 
-def test_each_difference_lands_on_its_parameter() -> None:
-    caliper = default_rig()
+def perturbed(caliper: Rig) -> Rig:
+    """The caliper rig with one of each kind of difference."""
     index = caliper.fingers["index"]
     s0 = caliper.sensors[0]
-    truth = replace(
+    truth: Rig = replace(
         caliper, magnet=replace(caliper.magnet, remanence=caliper.magnet.remanence * 0.97),
         fingers={**caliper.fingers, "index": replace(
             index, mcp=(index.mcp[0] + 0.002, index.mcp[1], index.mcp[2] - 0.001),
@@ -32,12 +32,29 @@ def test_each_difference_lands_on_its_parameter() -> None:
             magnet_offset=(0.0, 0.0005, 0.003))},
         sensors=(replace(s0, position=(s0.position[0], s0.position[1] + 0.0004,
                                        s0.position[2])), *caliper.sensors[1:]))
-    values = true_values(caliper, truth)
+    return truth
+
+
+def test_each_difference_lands_on_its_parameter() -> None:
+    caliper = default_rig()
+    s0 = caliper.sensors[0]
+    values = true_values(caliper, perturbed(caliper))
     expected = {"gain": 0.97, "index_mcp_x_mm": 2.0, "index_mcp_z_mm": -1.0,
                 "index_middle_mm": -1.5, "index_magnet_lateral_mm": 0.5,
                 "index_magnet_dorsal_mm": 3.0, f"{s0.id}_position_y_mm": 0.4}
     for key, value in values.items():
         assert value == pytest.approx(expected.get(key, 0.0), abs=1e-9), key
+
+
+@pytest.mark.parametrize("which", sorted(set(KINDS.values())))
+def test_caliper_in_puts_back_one_kind_only(which: str) -> None:
+    caliper = default_rig()
+    truth = perturbed(caliper)
+    full = true_values(caliper, truth)
+    back = true_values(caliper, caliper_in(truth, caliper, which))
+    changed = [k for k in full if full[k] != back[k]]
+    assert changed and all(kind(k) == which for k in changed)
+    assert all(back[k] == pytest.approx(1.0 if k == "gain" else 0.0) for k in changed)
 
 
 @pytest.mark.slow

@@ -9,6 +9,7 @@ import json
 import time
 from typing import Any
 
+import pytest
 from websockets.exceptions import ConnectionClosed
 
 from server.live.fanout import IN_FLIGHT
@@ -37,6 +38,7 @@ def next_pose(ws: Socket) -> dict[str, Any]:
             return message
 
 
+@pytest.mark.slow  # waits on the glove's clock: 6–9 s of holding back, a drop and catching up
 def test_an_acknowledging_viewer_is_held_back_but_never_misses_an_event(
         server: AnyServer) -> None:
     with server.client(server.token()) as c:
