@@ -34,6 +34,7 @@ import argparse
 import json
 import sys
 from dataclasses import dataclass, replace
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -76,7 +77,9 @@ def true_rig(name: str) -> Rig:
                             for f, finger in rig.fingers.items()})
 
 
+@cache
 def sim_takes(name: str) -> Takes:
+    """The simulated glove `sim:SCENARIO:SEED` (its true rig and gesture), made once."""
     _, which, seed = name.split(":")
     return make_takes(scenario(which), int(seed), SIM_SECONDS)
 
@@ -132,12 +135,10 @@ class Row:
     caliper_z: FloatArray
     moved: NDArray[np.bool_]
 
-    def share(self, which: NDArray[np.bool_] | None = None) -> tuple[float, float, float]:
+    def share(self) -> tuple[float, float, float]:
         """(fitted within ±2 reported sd, caliper within ±2 prior sd, moved closer) shares."""
-        keep = np.ones(len(self.names), bool) if which is None else which
-        return (float(np.mean(np.abs(self.z[keep]) <= 2.0)),
-                float(np.mean(np.abs(self.caliper_z[keep]) <= 2.0)),
-                float(np.mean(self.moved[keep])))
+        return (float(np.mean(np.abs(self.z) <= 2.0)),
+                float(np.mean(np.abs(self.caliper_z) <= 2.0)), float(np.mean(self.moved)))
 
 
 def mean_error(angles: FloatArray, truth: FloatArray) -> float:
@@ -192,10 +193,13 @@ def summary(title: str, rows: list[Row]) -> None:
     errors = [r.error_fit for r in rows]
     print(f"{title}: {len(rows)} fits, error mean {np.mean(errors):.2f}° worst "
           f"{np.max(errors):.2f}°, with the true rig {np.mean([r.error_true_rig for r in rows]):.2f}°")
+    kinds = np.array([kind(n) for r in rows for n in r.names])
+    z_all = np.concatenate([r.z for r in rows])
+    cz_all = np.concatenate([r.caliper_z for r in rows])
+    mv_all = np.concatenate([r.moved for r in rows])
     for k in ["all", *dict.fromkeys(KINDS.values())]:
-        z = np.concatenate([r.z[[k in ("all", kind(n)) for n in r.names]] for r in rows])
-        cz = np.concatenate([r.caliper_z[[k in ("all", kind(n)) for n in r.names]] for r in rows])
-        mv = np.concatenate([r.moved[[k in ("all", kind(n)) for n in r.names]] for r in rows])
+        keep = np.ones(kinds.size, bool) if k == "all" else kinds == k
+        z, cz, mv = z_all[keep], cz_all[keep], mv_all[keep]
         if z.size:
             print(f"    {k:16s} {z.size:4d}: within ±2 reported sd {100 * np.mean(np.abs(z) <= 2):5.1f} %"
                   f" (median |z| {np.median(np.abs(z)):4.1f}), caliper within ±2 prior sd "
